@@ -1,0 +1,78 @@
+"""Plain records the service emits; results files and the dashboard consume them.
+
+The service owns one preallocated float64 row per control step (``RowBuffer.row``), fills it in place
+and commits it; consumers ("sinks") receive blocks of committed rows, never per-sample objects.
+Angles are radians in the paper's frame, η = (ψ, θ, φ); altitude is z up; wind torque is FRD body axes.
+NaN means "not estimated / not valid yet".
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+STEP_COLUMNS: tuple[str, ...] = (
+    "t_s",                                    # vehicle time (HIGHRES_IMU time_usec), s
+    "psi_d_rad", "theta_d_rad", "phi_d_rad",  # desired attitude
+    "psi_rad", "theta_rad", "phi_rad",        # filtered attitude
+    "psi_dot_rad_s", "theta_dot_rad_s", "phi_dot_rad_s",
+    "z_up_d_m", "z_up_m", "vz_up_m_s",        # desired / filtered altitude
+    "y_m",                                    # lateral position (the rig's free horizontal axis), m
+    "motor1_frac", "motor2_frac", "motor3_frac", "motor4_frac",   # applied (ACTUATOR_OUTPUT_STATUS)
+    "cmd1_frac", "cmd2_frac", "cmd3_frac", "cmd4_frac",           # commanded
+    "ixx_kg_m2", "iyy_kg_m2", "izz_kg_m2",    # inertia estimates
+    "ixx_std", "iyy_std", "izz_std",          # their 1-sigma (excitation measure / covariance)
+    "mass_kg", "mass_std",                    # mass estimate and 1-sigma
+    "wind_x_n_m", "wind_y_n_m", "wind_z_n_m",  # wind torque estimate, FRD body
+    "ixx_paper", "iyy_paper", "izz_paper",    # the paper's gradient law (11), run alongside
+    "mass_paper",                             # the paper's gradient law (13)
+)
+COL = {name: i for i, name in enumerate(STEP_COLUMNS)}
+
+LINK_COLUMNS: tuple[str, ...] = (
+    "t_s", "rx_msgs_per_s", "rejected_total", "latency_ms_p50", "latency_ms_p99", "loop_ms_p99",
+)
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened, for the run log and the dashboard's event panel."""
+    t_s: float
+    kind: str    # "armed", "excitation_started", "mass_changed", "estimate_valid", "link_lost", ...
+    text: str
+
+
+class Sink(Protocol):
+    def on_rows(self, rows: np.ndarray) -> None: ...          # (n, len(STEP_COLUMNS)) block
+    def on_link(self, rows: np.ndarray) -> None: ...          # (n, len(LINK_COLUMNS)) block
+    def on_event(self, event: Event) -> None: ...
+    def close(self) -> None: ...
+
+
+class RowBuffer:
+    """Fixed-size block of step rows, flushed to sinks when full or on demand (e.g. once per second)."""
+
+    def __init__(self, sinks: list, n_cols: int = len(STEP_COLUMNS), capacity: int = 256, link: bool = False):
+        self._sinks = sinks
+        self._buf = np.full((capacity, n_cols), np.nan)
+        self._n = 0
+        self._link = link
+        self.row = self._buf[0]
+
+    def commit(self) -> None:
+        self._n += 1
+        if self._n == len(self._buf):
+            self.flush()
+        else:
+            self.row = self._buf[self._n]
+            self.row[:] = np.nan
+
+    def flush(self) -> None:
+        if self._n:
+            block = self._buf[: self._n].copy()
+            for s in self._sinks:
+                (s.on_link if self._link else s.on_rows)(block)
+        self._n = 0
+        self.row = self._buf[0]
+        self.row[:] = np.nan

@@ -1,0 +1,79 @@
+"""MAVLink 2 encoding of what the vehicle says (contract: ../shared/design/INTERFACE.md).
+
+One control step becomes one UDP datagram: [HEARTBEAT, SYS_STATUS when due]
+ATTITUDE, LOCAL_POSITION_NED, ACTUATOR_OUTPUT_STATUS, HIGHRES_IMU — the IMU last, so a
+receiver that has it has the whole step. Values arrive already noisy (sensors.py); this
+module only packs them. Ground truth never passes through here.
+"""
+
+from __future__ import annotations
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+VEHICLE_SYSTEM_ID = 1
+VEHICLE_COMPONENT_ID = 1  # MAV_COMP_ID_AUTOPILOT1
+N_MOTORS = 4
+UINT16_MAX = 65535
+# HIGHRES_IMU.fields_updated: bits 0-2 accel x/y/z, bits 3-5 gyro x/y/z
+HIGHRES_IMU_ACCEL_GYRO = 0b111111
+_ZERO_ACTUATORS = [0.0] * 32
+
+
+class TelemetryEncoder:
+    """Packs the vehicle's messages; owns the outgoing sequence number."""
+
+    def __init__(self) -> None:
+        self.mav = mavlink2.MAVLink(file=None, srcSystem=VEHICLE_SYSTEM_ID,
+                                    srcComponent=VEHICLE_COMPONENT_ID)
+        self.mav.robust_parsing = True
+        self._actuator = list(_ZERO_ACTUATORS)  # reused: ACTUATOR_OUTPUT_STATUS wants 32 floats
+
+    def _pack(self, msg) -> bytes:
+        mav = self.mav
+        buf = msg.pack(mav)
+        mav.seq = (mav.seq + 1) & 0xFF  # pack() alone does not advance the sequence
+        return buf
+
+    # --- 1 Hz --------------------------------------------------------------------------
+    def heartbeat(self, armed: bool) -> bytes:
+        base_mode = mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0
+        status = mavlink2.MAV_STATE_ACTIVE if armed else mavlink2.MAV_STATE_STANDBY
+        return self._pack(self.mav.heartbeat_encode(
+            mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_GENERIC, base_mode, 0, status))
+
+    def sys_status(self, errors_comm: int) -> bytes:
+        # battery "unknown" per MAVLink: voltage UINT16_MAX, current -1, remaining -1
+        return self._pack(self.mav.sys_status_encode(
+            0, 0, 0, 0, UINT16_MAX, -1, -1, 0, min(errors_comm, UINT16_MAX), 0, 0, 0, 0))
+
+    # --- on events ---------------------------------------------------------------------
+    def statustext(self, severity: int, text: str) -> bytes:
+        return self._pack(self.mav.statustext_encode(severity, text.encode()[:50]))
+
+    def command_ack(self, command: int, result: int, target_system: int,
+                    target_component: int) -> bytes:
+        return self._pack(self.mav.command_ack_encode(command, result, 0, 0, target_system,
+                                                      target_component))
+
+    # --- every control step ------------------------------------------------------------
+    def step(self, time_usec: int, att: list[float], pos_vel: list[float],
+             actuator_0_1: list[float], accel_gyro: list[float]) -> bytes:
+        """ATTITUDE + LOCAL_POSITION_NED + ACTUATOR_OUTPUT_STATUS + HIGHRES_IMU (last).
+
+        att = [roll, pitch, yaw, p, q, r]; pos_vel = [x, y, z, vx, vy, vz] (NED);
+        actuator_0_1 = applied thrust / max for motors 1..4; accel_gyro = [ax, ay, az,
+        gx, gy, gz] in FRD. Plain lists (``ndarray.tolist()``): pymavlink's struct packing
+        is faster on Python floats than on numpy scalars.
+        """
+        mav = self.mav
+        time_boot_ms = (time_usec // 1000) & 0xFFFFFFFF
+        a = self._actuator
+        a[0], a[1], a[2], a[3] = actuator_0_1
+        return b"".join((
+            self._pack(mav.attitude_encode(time_boot_ms, *att)),
+            self._pack(mav.local_position_ned_encode(time_boot_ms, *pos_vel)),
+            self._pack(mav.actuator_output_status_encode(time_usec, N_MOTORS, a)),
+            self._pack(mav.highres_imu_encode(
+                time_usec, *accel_gyro, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                HIGHRES_IMU_ACCEL_GYRO, 0)),
+        ))

@@ -1,0 +1,9 @@
+"""Shared pytest setup: MAVLink 2 from the first packet, and make the repo importable as-is."""
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MAVLINK20", "1")
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
