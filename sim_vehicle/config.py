@@ -86,9 +86,26 @@ class VehicleConfig:
 _Range = tuple[float, float, bool, bool]
 
 
+def _fmt_num(x: float) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
 def _fmt_range(r: _Range) -> str:
     lo, hi, lo_in, hi_in = r
-    return f"{'[' if lo_in else '('}{lo:g}, {hi:g}{']' if hi_in else ')'}"
+    return f"{'[' if lo_in else '('}{_fmt_num(lo)}, {_fmt_num(hi)}{']' if hi_in else ')'}"
+
+
+def fmt_value(v: Any) -> str:
+    """A value as it would be written in TOML (true, "text", [1, 2]), for messages."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(fmt_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{table}"
+    return repr(v)
 
 
 def _in_range(x: float, r: _Range) -> bool:
@@ -149,30 +166,30 @@ def _is_number(v: Any) -> bool:
 
 def parse_float(p: str, key: str, v: Any, r: _Range | None) -> float:
     if not _is_number(v):
-        raise ConfigError(f"{p}: {key} = {v!r} must be a number"
+        raise ConfigError(f"{p}: {key} = {fmt_value(v)} must be a number"
                           + (f" in {_fmt_range(r)}" if r else ""))
     x = float(v)
     if not math.isfinite(x) or (r is not None and not _in_range(x, r)):
-        raise ConfigError(f"{p}: {key} = {v!r} is out of range {_fmt_range(r)}"
-                          if r else f"{p}: {key} = {v!r} must be finite")
+        raise ConfigError(f"{p}: {key} = {fmt_value(v)} is out of range {_fmt_range(r)}"
+                          if r else f"{p}: {key} = {fmt_value(v)} must be finite")
     return x
 
 
 def parse_int(p: str, key: str, v: Any, r: _Range) -> int:
     if not isinstance(v, int) or isinstance(v, bool):
-        raise ConfigError(f"{p}: {key} = {v!r} must be an integer in {_fmt_range(r)}")
+        raise ConfigError(f"{p}: {key} = {fmt_value(v)} must be an integer in {_fmt_range(r)}")
     if not _in_range(v, r):
-        raise ConfigError(f"{p}: {key} = {v!r} is out of range {_fmt_range(r)}")
+        raise ConfigError(f"{p}: {key} = {fmt_value(v)} is out of range {_fmt_range(r)}")
     return int(v)
 
 
 def parse_vec3(p: str, key: str, v: Any, r: _Range | None) -> tuple[float, float, float]:
     what = "a list of 3 numbers" + (f", each in {_fmt_range(r)}" if r else "")
     if not isinstance(v, list) or len(v) != 3 or not all(_is_number(x) for x in v):
-        raise ConfigError(f"{p}: {key} = {v!r} must be {what}")
+        raise ConfigError(f"{p}: {key} = {fmt_value(v)} must be {what}")
     out = tuple(float(x) for x in v)
     if not all(math.isfinite(x) and (r is None or _in_range(x, r)) for x in out):
-        raise ConfigError(f"{p}: {key} = {v!r} is out of range: must be {what}")
+        raise ConfigError(f"{p}: {key} = {fmt_value(v)} is out of range: must be {what}")
     return out  # type: ignore[return-value]
 
 
@@ -185,7 +202,7 @@ def check_keys(p: str, where: str, table: Mapping[str, Any], allowed) -> None:
 def _table(p: str, doc: Mapping[str, Any], name: str) -> Mapping[str, Any]:
     t = doc.get(name, {})
     if not isinstance(t, dict):
-        raise ConfigError(f"{p}: [{name}] must be a table, got {t!r}")
+        raise ConfigError(f"{p}: [{name}] must be a table, got {fmt_value(t)}")
     return t
 
 
@@ -239,7 +256,7 @@ def vehicle_config_from_dict(doc: Mapping[str, Any], path: str = "<dict>") -> Ve
         raise ConfigError(f"{p}: missing required key [rig].mode")
     mode = rig_t["mode"]
     if mode not in RIG_MODES:
-        raise ConfigError(f"{p}: [rig].mode = {mode!r} is not one of "
+        raise ConfigError(f"{p}: [rig].mode = {fmt_value(mode)} is not one of "
                           + ", ".join(f'"{m}"' for m in RIG_MODES))
 
     sim = _parse_section(p, "sim", _table(p, doc, "sim"), _SIM_SPEC)

@@ -18,7 +18,8 @@ the rig projection (educational mode, see rig.py) and the ground contact are app
 
 Ground (z_ned = 0, z down): the vehicle never goes below it. On touching it the vertical
 velocity is removed (inelastic). If the thrust's vertical component does not exceed the
-weight the vehicle *rests*: level (yaw kept), v = 0, ω = 0 — a vehicle standing on its legs.
+weight the vehicle *rests*: level, v = 0, ω = 0, x, y and yaw kept from the step's start —
+a vehicle standing on its legs (static friction). Lift-off happens once T cθ cφ > m g.
 
 The inner loop is written with plain floats: small numpy operations cost ~1 µs each in
 CPython, which would make one RK4 step ~10x slower (see bench/bench_physics.py and
@@ -242,20 +243,23 @@ def _step_list(s: list, c: tuple, dt: float, pc: tuple, edu: bool, m: float,
         psi_hold = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
         _rig.project_list(out, px, psi_hold, iyy, izz)
     if out[2] >= 0.0:
-        _ground(out, tc + dT * ef, m)
+        _ground(out, tc + dT * ef, m, s)
     return out
 
 
-def _ground(s: list, thrust_n: float, m: float) -> None:
-    """Contact with the ground plane z_ned = 0 (in place)."""
+def _ground(s: list, thrust_n: float, m: float, before: list) -> None:
+    """Contact with the ground plane z_ned = 0 (in place); `before` is the pre-step state."""
     s[2] = 0.0
     if s[5] > 0.0:
         s[5] = 0.0
     w, x, y, z = s[6], s[7], s[8], s[9]
     lift = thrust_n * (w * w - x * x - y * y + z * z)   # T cθ cφ, upward
     if lift <= m * G_M_S2:
-        # Resting on its legs: level, yaw kept, no motion.
+        # Resting on its legs: no sliding or turning during the step (static friction keeps
+        # the pre-step x, y and yaw), level, no motion.
+        w, x, y, z = before[6], before[7], before[8], before[9]
         half_yaw = 0.5 * math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        s[0], s[1] = before[0], before[1]
         s[3] = s[4] = s[5] = 0.0
         s[6], s[7], s[8], s[9] = math.cos(half_yaw), 0.0, 0.0, math.sin(half_yaw)
         s[10] = s[11] = s[12] = 0.0
@@ -317,7 +321,7 @@ def resting_on_ground(state, mass_kg: float) -> bool:
     s = state
     if s[2] < 0.0 or s[5] < 0.0:
         return False
-    w, x, y, z = (float(v) for v in s[QUAT])
+    w, x, y, z = float(s[6]), float(s[7]), float(s[8]), float(s[9])
     n = 1.0 / (w * w + x * x + y * y + z * z)
     thrust = float(s[13] + s[14] + s[15] + s[16])
     return thrust * (w * w - x * x - y * y + z * z) * n <= mass_kg * G_M_S2
@@ -327,24 +331,27 @@ def specific_force_b(state, params: VehicleParams, mass_kg: float, rig_mode: str
     """What an ideal accelerometer at the CoM reads, FRD (m/s²): non-gravitational force / m.
 
     = R(q)ᵀ (a − g e_z). Forces: thrust (applied motor thrusts in the state), the rig's x force
-    (educational mode) and the ground's reaction when resting (then a = 0, so it reads
-    R(q)ᵀ(0, 0, −g): (0, 0, −g) when level). Wind is a pure torque and does not appear.
+    (educational mode, +T R13 along world x, see rig.constraint_wrench) and the ground's
+    reaction when resting (then a = 0, so it reads R(q)ᵀ(0, 0, −g): (0, 0, −g) when level).
+    Wind is a pure torque and does not appear. `params` is unused today (the force does not
+    depend on the airframe beyond the applied thrusts) but kept for a future drag model.
     """
+    edu = _check_mode(rig_mode)
     s = np.asarray(state, dtype=float)
-    _check_mode(rig_mode)
-    w, x, y, z = s[QUAT]
+    w, x, y, z = float(s[6]), float(s[7]), float(s[8]), float(s[9])
     n = 1.0 / (w * w + x * x + y * y + z * z)
     if resting_on_ground(s, mass_kg):
-        r31 = 2.0 * (x * z - w * y) * n
-        r32 = 2.0 * (y * z + w * x) * n
-        r33 = (w * w - x * x - y * y + z * z) * n
-        return -G_M_S2 * np.array([r31, r32, r33])
-    thrust = float(np.sum(s[MOTORS]))
-    f_b = np.array([0.0, 0.0, -thrust / mass_kg])
-    if rig_mode == _rig.EDUCATIONAL:
-        f_ned, _ = _rig.constraint_wrench(s, params, mass_kg)
-        f_b = f_b + quat_to_dcm(s[QUAT]).T @ (f_ned / mass_kg)
-    return f_b
+        # Rᵀ(0, 0, −g) = −g · (third row of R)
+        return -G_M_S2 * np.array([2.0 * (x * z - w * y) * n, 2.0 * (y * z + w * x) * n,
+                                   (w * w - x * x - y * y + z * z) * n])
+    a = float(s[13] + s[14] + s[15] + s[16]) / mass_kg
+    if not edu:
+        return np.array([0.0, 0.0, -a])
+    # Rᵀ (a R13, 0, 0) = a R13 · (first row of R)
+    k = a * 2.0 * (x * z + w * y) * n
+    return np.array([k * (w * w + x * x - y * y - z * z) * n,
+                     k * 2.0 * (x * y - w * z) * n,
+                     k * 2.0 * (x * z + w * y) * n - a])
 
 
 # --- reference implementation (numpy, straightforward) ----------------------------------
@@ -352,8 +359,8 @@ def derivative_reference(state, motor_cmd_n, params: VehicleParams, rig_mode: st
                          mass_kg: float, wind_torque_b_n_m=(0.0, 0.0, 0.0)) -> np.ndarray:
     """ẋ (17,) written plainly with numpy matrices and W_η (an independent formulation).
 
-    The yaw constraint is solved here from ψ̈ = d/dt (W_η⁻¹ ω)_ψ with a finite-free
-    symbolic form: λ = −(e_ψᵀ W⁻¹ ω̇_free + e_ψᵀ Ẇ⁻¹ ω) / (e_ψᵀ W⁻¹ I⁻¹ W⁻ᵀ e_ψ).
+    The yaw constraint is solved from ψ̈ = d/dt (W_η⁻¹ ω)_ψ = 0, with Ẇ⁻¹ by central difference:
+    λ = −(e_ψᵀ W⁻¹ ω̇_free + e_ψᵀ Ẇ⁻¹ ω) / (e_ψᵀ W⁻¹ I⁻¹ W⁻ᵀ e_ψ).
     """
     s = np.asarray(state, dtype=float)
     edu = _check_mode(rig_mode)

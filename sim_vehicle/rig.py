@@ -33,6 +33,13 @@ import numpy as np
 EDUCATIONAL = "educational"
 FREE = "free"
 
+# cos²θ below which the yaw lock is declared singular (|θ| within ~0.06° of 90°).
+_MIN_COS2_PITCH = 1e-6
+
+
+class RigSingularError(ValueError):
+    """The educational rig reached pitch ±90°, where holding yaw is undefined (gimbal lock)."""
+
 
 def yaw_lambda(r31: float, r32: float, r33: float, p: float, q: float, r: float,
                dp_free: float, dq_free: float, dr_free: float,
@@ -43,6 +50,9 @@ def yaw_lambda(r31: float, r32: float, r33: float, p: float, q: float, r: float,
     ω̇_free + λ·(0, a2/Iyy, a3/Izz).
     """
     c2 = r32 * r32 + r33 * r33          # cos²θ
+    if c2 < _MIN_COS2_PITCH:
+        raise RigSingularError(f"educational rig: pitch reached ±90° (cos²θ = {c2:.3g}); "
+                               "the yaw lock is singular there")
     cth = math.sqrt(c2)
     a2 = r32 / c2                       # sφ / cθ
     a3 = r33 / c2                       # cφ / cθ

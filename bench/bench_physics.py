@@ -1,0 +1,76 @@
+"""Physics step cost: µs per RK4 step (fast float loop vs the naive numpy reference).
+
+The closed loop needs control_rate_hz · physics_substeps steps per simulated second
+(250 · 4 = 1000); at 2500+ control steps/s wall clock that is 10 000+ physics steps/s,
+i.e. a budget of < 100 µs per step including everything else. Target: <= 40 µs.
+Run: .venv/bin/python bench/bench_physics.py
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from sim_vehicle import physics as ph  # noqa: E402
+from sim_vehicle.config import load_vehicle_config  # noqa: E402
+
+
+def _state():
+    s = ph.initial_state()
+    s[2] = -10.0
+    s[ph.QUAT] = ph.euler_zyx_to_quat(0.1, -0.1, 0.0)
+    s[ph.OMEGA] = [0.2, -0.1, 0.0]
+    s[ph.MOTORS] = [2.4, 2.5, 2.6, 2.5]
+    return s
+
+
+def best_us(fn, n: int, repeats: int = 5) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn(n)
+        best = min(best, (time.perf_counter() - t0) / n * 1e6)
+    return best
+
+
+def main() -> int:
+    cfg = load_vehicle_config(ROOT / "configs/vehicle.toml")
+    p, m = cfg.vehicle, cfg.vehicle.mass_kg
+    cmd = [2.5, 2.45, 2.55, 2.5]
+    rows = []
+    for mode in ("free", "educational"):
+        def loop_step(n, mode=mode):
+            s = _state()
+            for _ in range(n):
+                s = ph.step(s, cmd, 1e-3, p, mode, m)
+
+        def loop_control(n, mode=mode):
+            s = _state()
+            for _ in range(n // 4):
+                s = ph.step_control(s, cmd, 4e-3, 4, p, mode, m)
+
+        def loop_ref(n, mode=mode):
+            s = _state()
+            for _ in range(n):
+                s = ph.step_reference(s, cmd, 1e-3, p, mode, m)
+
+        fast = best_us(loop_step, 4000)
+        ctrl = best_us(loop_control, 4000)
+        ref = best_us(loop_ref, 200, repeats=3)
+        rows.append((mode, fast, ctrl, ref))
+    print(f"{'mode':<12} {'step µs':>9} {'step_control µs/substep':>24} {'numpy ref µs':>13} "
+          f"{'ratio':>6}")
+    for mode, fast, ctrl, ref in rows:
+        print(f"{mode:<12} {fast:9.1f} {ctrl:24.1f} {ref:13.1f} {ref / fast:6.1f}")
+    worst = max(r[1] for r in rows)
+    ok = worst <= 40.0
+    print(f"worst step {worst:.1f} µs: {'OK' if ok else 'OVER'} the 40 µs target")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
