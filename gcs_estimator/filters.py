@@ -1,0 +1,239 @@
+"""Kalman filters for attitude/Euler rates and altitude/vertical velocity (filterpy-based).
+
+Model (per filtered coordinate s: an Euler angle of η = (ψ, θ, φ), or z_up):
+    x = (s, ṡ, s̈),  x_k = F(dt) x_{k-1} + w,  F = [[1, dt, dt²/2], [0, 1, dt], [0, 0, 1]]
+    w: continuous white jerk of PSD q, Q = filterpy Q_continuous_white_noise(3, dt, q)
+    z = H x + v,  H selects the measured components, R = diag(sensor noise std²)
+Attitude axis: z = (angle from ATTITUDE, η̇ from the gyro via W_η⁻¹), R = diag(σ_att², σ_gyro²).
+Vertical:      z = (z_up, vz_up[, a_up from the accelerometer]), R = diag(σ_pos², σ_vel²[, σ_acc²]).
+
+Why a steady-state path: filterpy's ``KalmanFilter.predict()+update()`` is pure numpy and
+costs ~40 µs per coordinate and step (4 coordinates -> ~160 µs at 250-500 Hz, a large
+share of a lockstep step). The telemetry period is fixed (µs timestamps, one value in
+lockstep), so the gain converges to a constant. ``steady_state=True`` (default) designs
+the filter with filterpy (F, Q, H, R in a ``filterpy.kalman.KalmanFilter``), solves the
+discrete Riccati equation once per distinct dt (cached by dt in µs) and then runs
+x⁺ = F x + K (z − H F x) for all axes at once. Started at the steady-state covariance the
+two paths are the same filter (tested to 1e-9); a dropped sample (dt = 2 T) uses the
+steady gain for 2 T, a small sub-optimality. ``steady_state=False`` runs filterpy itself.
+
+Angles are filtered unwrapped: the innovation is wrapped to [−π, π), so ψ may leave
+(−π, π] and stays continuous. Lag: see ``frequency_response`` / ``lag_s``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from filterpy.common import Q_continuous_white_noise
+from filterpy.kalman import KalmanFilter
+from scipy.linalg import solve_discrete_are
+
+from . import frames
+from . import telemetry as tm
+from .config import FilterConfig
+
+_TWO_PI = 2.0 * math.pi
+_MAX_CACHED_DT = 64
+_Z_NED = tm.POS_NED_M.start + 2
+_VZ_NED = tm.VEL_NED_M_S.start + 2
+
+
+def _design(dt_s: float, jerk_psd: float, measured: tuple[int, ...],
+            meas_std: np.ndarray) -> KalmanFilter:
+    """A filterpy KalmanFilter holding F, Q, H, R for one coordinate and this dt."""
+    kf = KalmanFilter(dim_x=3, dim_z=len(measured))
+    kf.F = np.array([[1.0, dt_s, 0.5 * dt_s * dt_s], [0.0, 1.0, dt_s], [0.0, 0.0, 1.0]])
+    kf.Q = Q_continuous_white_noise(dim=3, dt=dt_s, spectral_density=jerk_psd)
+    kf.H = np.zeros((len(measured), 3))
+    kf.H[np.arange(len(measured)), list(measured)] = 1.0
+    kf.R = np.diag(np.asarray(meas_std, float) ** 2)
+    return kf
+
+
+class _Gain:
+    """Steady-state quantities for one dt: F, K, prior P⁻ and posterior P⁺."""
+
+    __slots__ = ("kf", "F_T", "K_T", "H_T", "P_prior", "P_post")
+
+    def __init__(self, kf: KalmanFilter) -> None:
+        # P⁻ = F P⁻ Fᵀ − F P⁻ Hᵀ (H P⁻ Hᵀ + R)⁻¹ H P⁻ Fᵀ + Q   (the filter's DARE)
+        p_prior = solve_discrete_are(kf.F.T, kf.H.T, kf.Q, kf.R)
+        p_prior = 0.5 * (p_prior + p_prior.T)
+        s = kf.H @ p_prior @ kf.H.T + kf.R
+        k = np.linalg.solve(s, kf.H @ p_prior).T           # K = P⁻ Hᵀ S⁻¹
+        i_kh = np.eye(3) - k @ kf.H
+        self.kf = kf
+        self.F_T = kf.F.T.copy()
+        self.K_T = k.T.copy()
+        self.H_T = kf.H.T.copy()
+        self.P_prior = p_prior
+        self.P_post = i_kh @ p_prior @ i_kh.T + k @ kf.R @ k.T   # Joseph form
+
+
+class KinematicFilter:
+    """n independent coordinates, each x = (s, ṡ, s̈), all with the same noise figures.
+
+    Pure: arrays and dt_s in, state out. ``x`` is (n, 3), updated in place (views stay valid).
+    """
+
+    def __init__(self, n_axes: int, measured: tuple[int, ...], meas_std, jerk_psd: float,
+                 dt_nominal_s: float, steady_state: bool = True, wrap_angle: bool = False) -> None:
+        if not (dt_nominal_s > 0.0 and jerk_psd > 0.0):
+            raise ValueError("dt_nominal_s and jerk_psd must be > 0")
+        self.n_axes = n_axes
+        self.measured = tuple(measured)
+        self.meas_std = np.asarray(meas_std, float)
+        if self.meas_std.shape != (len(self.measured),) or not np.all(self.meas_std > 0):
+            raise ValueError("meas_std: one positive std per measured component")
+        self.jerk_psd = float(jerk_psd)
+        self.dt_nominal_s = float(dt_nominal_s)
+        self.steady_state = steady_state
+        self.wrap_angle = wrap_angle and 0 in self.measured
+        self.x = np.zeros((n_axes, 3))
+        self._gains: dict[int, _Gain] = {}
+        self._kfs: list[KalmanFilter] = []
+        self._tmp = np.empty((n_axes, 3))
+        self.initialized = False
+
+    def gain(self, dt_s: float) -> _Gain:
+        """Steady-state design for this dt (cached by dt rounded to 1 µs)."""
+        key = int(round(dt_s * 1e6))
+        g = self._gains.get(key)
+        if g is None:
+            if key <= 0:
+                raise ValueError(f"dt_s = {dt_s!r}: must be >= 1 µs")
+            if len(self._gains) >= _MAX_CACHED_DT:
+                self._gains.clear()
+            g = _Gain(_design(key * 1e-6, self.jerk_psd, self.measured, self.meas_std))
+            self._gains[key] = g
+        return g
+
+    def reset(self, z: np.ndarray) -> None:
+        """Start from a measurement z (n, m): measured components from z, others 0, P = P⁺."""
+        z = np.asarray(z, float).reshape(self.n_axes, len(self.measured))
+        self.x[:] = 0.0
+        self.x[:, list(self.measured)] = z
+        g = self.gain(self.dt_nominal_s)
+        if not self.steady_state:
+            self._kfs = []
+            for i in range(self.n_axes):
+                kf = _design(self.dt_nominal_s, self.jerk_psd, self.measured, self.meas_std)
+                kf.x = self.x[i].reshape(3, 1).copy()
+                kf.P = g.P_post.copy()
+                self._kfs.append(kf)
+        self.initialized = True
+
+    def update(self, z: np.ndarray, dt_s: float) -> np.ndarray:
+        """Predict over dt_s then fuse z (n, m). Returns ``x`` (n, 3)."""
+        if not self.initialized:
+            self.reset(z)
+            return self.x
+        g = self.gain(dt_s)
+        if self.steady_state:
+            xp = np.dot(self.x, g.F_T, out=self._tmp)        # x⁻ = F x
+            y = z - xp @ g.H_T                                # y = z − H x⁻  (innovation)
+            if self.wrap_angle:
+                y[:, 0] = (y[:, 0] + math.pi) % _TWO_PI - math.pi
+            np.add(xp, y @ g.K_T, out=self.x)                # x⁺ = x⁻ + K y
+            return self.x
+        for i, kf in enumerate(self._kfs):
+            kf.F, kf.Q = g.kf.F, g.kf.Q
+            kf.predict()
+            zi = np.array(z[i], float)
+            if self.wrap_angle:   # move the angle measurement next to the prediction
+                prior = float(kf.x[0, 0])
+                zi[0] = prior + (zi[0] - prior + math.pi) % _TWO_PI - math.pi
+            kf.update(zi)
+            self.x[i] = kf.x[:, 0]
+        return self.x
+
+    @property
+    def P(self) -> np.ndarray:
+        """Posterior covariance (n, 3, 3)."""
+        if self.steady_state or not self._kfs:
+            return np.broadcast_to(self.gain(self.dt_nominal_s).P_post, (self.n_axes, 3, 3))
+        return np.stack([kf.P for kf in self._kfs])
+
+    def frequency_response(self, freq_hz: float, dt_s: float | None = None) -> np.ndarray:
+        """Steady-state gain (complex, shape (3,)) of (s, ṡ, s̈) estimates w.r.t. the truth,
+        for noise-free measurements of a sinusoid s = sin(2π f t). |G| = amplitude ratio,
+        −arg(G)/ω = delay. x_k = A x_{k−1} + K z_k, A = (I − K H) F ⇒ X = (I − A e^{−jωT})⁻¹ K Z."""
+        dt = self.dt_nominal_s if dt_s is None else dt_s
+        g = self.gain(dt)
+        w = 2.0 * math.pi * freq_hz
+        truth = np.array([1.0, 1j * w, -w * w])
+        k = g.K_T.T
+        a = (np.eye(3) - k @ g.H_T.T) @ g.F_T.T
+        x = np.linalg.solve(np.eye(3) - a * np.exp(-1j * w * dt), k @ (g.H_T.T @ truth))
+        return x / truth
+
+    def lag_s(self, freq_hz: float, dt_s: float | None = None) -> np.ndarray:
+        """Delay (s) of the (s, ṡ, s̈) estimates behind the truth at freq_hz (positive = late)."""
+        return -np.angle(self.frequency_response(freq_hz, dt_s)) / (2.0 * math.pi * freq_hz)
+
+
+class AttitudeFilter(KinematicFilter):
+    """η = (ψ, θ, φ): per axis (angle, rate, accel) from ATTITUDE angles and gyro-derived η̇."""
+
+    def __init__(self, cfg: FilterConfig, dt_nominal_s: float, steady_state: bool = True) -> None:
+        super().__init__(3, (0, 1), (cfg.attitude_noise_rad, cfg.gyro_noise_rad_s),
+                         cfg.attitude_jerk_psd, dt_nominal_s, steady_state, wrap_angle=True)
+        self.eta_rad = self.x[:, 0]           # views into x (ψ, θ, φ)
+        self.eta_dot_rad_s = self.x[:, 1]
+        self.eta_ddot_rad_s2 = self.x[:, 2]
+
+
+class VerticalFilter(KinematicFilter):
+    """(z_up, vz_up, az_up) from LOCAL_POSITION_NED z/vz and optionally the accelerometer."""
+
+    def __init__(self, cfg: FilterConfig, dt_nominal_s: float, steady_state: bool = True) -> None:
+        if cfg.fuse_accel:
+            measured, std = (0, 1, 2), (cfg.position_noise_m, cfg.velocity_noise_m_s,
+                                        cfg.accel_noise_m_s2)
+        else:
+            measured, std = (0, 1), (cfg.position_noise_m, cfg.velocity_noise_m_s)
+        super().__init__(1, measured, std, cfg.vertical_jerk_psd, dt_nominal_s, steady_state)
+        self.fuse_accel = cfg.fuse_accel
+        self.state = self.x[0]                 # (z_up_m, vz_up_m_s, az_up_m_s2) view
+
+
+class StateFilters:
+    """Telemetry sample (telemetry.py layout, NED/FRD) -> filtered paper-frame state.
+
+    Per accepted sample: η from (roll, pitch, yaw), η̇ = W_η⁻¹ gyro, z_up/vz_up = −z/−vz NED,
+    a_up from the specific force; re-initialises on the sample's restart flag.
+    Raises ValueError at θ = ±90° (W_η singular).
+    """
+
+    def __init__(self, cfg: FilterConfig, dt_nominal_s: float, steady_state: bool = True) -> None:
+        self.attitude = AttitudeFilter(cfg, dt_nominal_s, steady_state)
+        self.vertical = VerticalFilter(cfg, dt_nominal_s, steady_state)
+        self._z_att = np.empty((3, 2))
+        self._z_vert = np.empty((1, 3 if cfg.fuse_accel else 2))
+        self._eta_dot = np.empty(3)
+        # views of the outputs
+        self.eta_rad = self.attitude.eta_rad
+        self.eta_dot_rad_s = self.attitude.eta_dot_rad_s
+        self.eta_ddot_rad_s2 = self.attitude.eta_ddot_rad_s2
+        self.vertical_state = self.vertical.state   # (z_up_m, vz_up_m_s, az_up_m_s2)
+
+    def update(self, sample: np.ndarray) -> None:
+        za = self._z_att
+        roll, pitch, yaw = sample[tm.RPY_RAD]
+        za[0, 0], za[1, 0], za[2, 0] = yaw, pitch, roll                 # η = (ψ, θ, φ)
+        frames.eta_dot_from_omega(za[:, 0], sample[tm.GYRO_FRD_RAD_S], out=self._eta_dot)
+        za[:, 1] = self._eta_dot
+        zv = self._z_vert
+        zv[0, 0] = -sample[_Z_NED]                                        # z_up = −z_ned
+        zv[0, 1] = -sample[_VZ_NED]                                        # vz_up = −vz_ned
+        if self.vertical.fuse_accel:
+            zv[0, 2] = frames.accel_up_from_specific_force(za[:, 0], sample[tm.ACCEL_FRD_M_S2])
+        if sample[tm.RESTART] != 0.0:
+            self.attitude.reset(za)
+            self.vertical.reset(zv)
+        else:
+            dt = float(sample[tm.DT_S])
+            self.attitude.update(za, dt)
+            self.vertical.update(zv, dt)

@@ -1,0 +1,382 @@
+"""Ground-station MAVLink 2 link (contract: ../shared/design/INTERFACE.md).
+
+pymavlink's ``dialects.v20.common`` encoder/parser over a raw, non-blocking UDP socket
+(SO_RCVBUF 4 MiB). We are system 255, component 190; the vehicle is system 1, component 1.
+``udpin:HOST:PORT`` listens and replies to the address the vehicle was last heard from;
+``udpout:HOST:PORT`` sends to that address from an ephemeral port.
+
+The link owns wall-clock time (heartbeat, lost link, ACK timeouts, publish rate); vehicle time
+comes only from telemetry (telemetry.py). Nothing happens in the background: heartbeats go out,
+datagrams are read and the lost-link check runs inside :meth:`GcsLink.poll` and the blocking
+commands, so poll at least every ``1 / heartbeat_hz`` seconds.
+
+Typical lockstep loop::
+
+    with GcsLink(cfg.link, tlog_path=out / "telemetry.tlog") as link:   # close() disarms
+        while link.status is LinkStatus.WAITING:
+            link.poll(0.1)                     # until the vehicle is heard (add a deadline)
+        link.arm()                             # CommandError if refused / no ACK
+        while True:
+            ev = link.poll(timeout_s)
+            if ev == ACCEPTED:   u = control(link.sample); link.send_motor_fractions(u)
+            elif ev == REJECTED: link.send_motor_fractions(u_last)   # keep lockstep going
+            elif ev == LINK_LOST: break                              # link.status_reason says why
+"""
+
+from __future__ import annotations
+
+import collections
+import enum
+import errno
+import math
+import select
+import socket
+import time
+from pathlib import Path
+from typing import Callable, Mapping
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from .config import LinkConfig, parse_connect_url
+from .telemetry import ACCEPTED, NOT_A_STEP, REJECTED, TelemetryAssembler
+from .tlog import TlogWriter
+
+GCS_SYSTEM_ID = 255
+GCS_COMPONENT_ID = 190
+VEHICLE_SYSTEM_ID = 1
+VEHICLE_COMPONENT_ID = 1
+RCVBUF_BYTES = 4 * 1024 * 1024
+NAME_MAX_CHARS = 10            # NAMED_VALUE_FLOAT.name is char[10]
+
+# poll() results (ACCEPTED / REJECTED re-exported from telemetry)
+TIMEOUT = NOT_A_STEP           # nothing completed a step before the timeout
+LINK_LOST = 3                  # the link just went LOST (see status_reason)
+
+_MSG_ID_HEARTBEAT = 0
+_MSG_ID_COMMAND_ACK = 77
+_MSG_ID_BAD_DATA = -2
+
+__all__ = ["GcsLink", "LinkStatus", "LinkError", "CommandError", "TIMEOUT", "ACCEPTED",
+           "REJECTED", "LINK_LOST"]
+
+
+class LinkError(RuntimeError):
+    """The link cannot do what was asked (closed, no vehicle address, no ACK)."""
+
+
+class CommandError(LinkError):
+    """A COMMAND_LONG was answered with a result other than MAV_RESULT_ACCEPTED, or not at all."""
+
+    def __init__(self, message: str, result: int | None) -> None:
+        super().__init__(message)
+        self.result = result      # MAV_RESULT_* or None when no ACK came
+
+
+class LinkStatus(enum.Enum):
+    WAITING = "waiting"        # open, the vehicle not heard yet
+    CONNECTED = "connected"    # the vehicle heard within link_lost_timeout_s
+    LOST = "lost"              # nothing from the vehicle for link_lost_timeout_s
+    CLOSED = "closed"
+
+
+class GcsLink:
+    """The service's side of the contract: telemetry in (as samples), commands out."""
+
+    def __init__(self, cfg: LinkConfig, tlog_path: str | Path | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.cfg = cfg
+        self._mode, host, port = parse_connect_url(cfg.connect)
+        self._clock = clock
+        self.mav = mavlink2.MAVLink(None, srcSystem=GCS_SYSTEM_ID, srcComponent=GCS_COMPONENT_ID)
+        self.mav.robust_parsing = True
+        self.assembler = TelemetryAssembler(cfg.dt_min_s, cfg.dt_max_s)
+        self.sample = self.assembler.sample           # view of the last accepted sample
+        self.status = LinkStatus.WAITING
+        self.status_reason = "vehicle not heard yet"
+        self.vehicle_address: tuple[str, int] | None = None
+        self.vehicle_armed: bool | None = None        # from the vehicle's HEARTBEAT base_mode
+        self.counts = {"rx_datagrams": 0, "rx_messages": 0, "rx_bad": 0, "rx_foreign": 0,
+                       "tx_messages": 0, "tx_errors": 0}
+        self._pending: collections.deque = collections.deque()
+        self._rxbuf_size = 65535
+        self._controls = [0.0] * 8
+        self._names: dict[str, bytes] = {}
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
+            self.rcvbuf_bytes = self._sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+            if self._mode == "udpin":
+                self._sock.bind((host, port))
+            else:
+                self._sock.bind(("0.0.0.0", 0))
+                self.vehicle_address = (socket.gethostbyname(host), port)
+            self._sock.setblocking(False)
+        except OSError:
+            self._sock.close()
+            raise
+        self._poller = select.poll()
+        self._poller.register(self._sock.fileno(), select.POLLIN)
+        self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
+        now = clock()
+        self._t_open = now
+        self._last_rx = now
+        self._hb_period = 1.0 / cfg.heartbeat_hz
+        self._next_hb = now
+        self._publish_period = 1.0 / cfg.publish_hz
+        self._next_publish = now
+
+    # --- lifecycle -------------------------------------------------------------------------
+    @property
+    def local_address(self) -> tuple[str, int]:
+        return self._sock.getsockname()
+
+    @property
+    def last_imu_time_usec(self) -> int:
+        """time_usec of the last HIGHRES_IMU heard (accepted or not): what commands echo."""
+        return self.assembler.last_imu_time_usec
+
+    def seconds_since_rx(self) -> float:
+        return self._clock() - self._last_rx
+
+    def close(self, disarm: bool = True) -> None:
+        """Try once to disarm (if a vehicle was heard), then close the socket and the tlog."""
+        if self.status is LinkStatus.CLOSED:
+            return
+        if disarm and self.vehicle_address is not None and self.status is not LinkStatus.WAITING:
+            try:
+                self.disarm(retries=0)
+            except (LinkError, OSError):
+                pass
+        self._sock.close()
+        if self._tlog is not None:
+            self._tlog.close()
+        self.status = LinkStatus.CLOSED
+        self.status_reason = "closed by the service"
+
+    def __enter__(self) -> "GcsLink":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- receive ---------------------------------------------------------------------------
+    def poll(self, timeout_s: float) -> int:
+        """Process telemetry until a step completes or ``timeout_s`` passes.
+
+        Returns ACCEPTED (a new sample in ``self.sample``), REJECTED (a step was rejected:
+        ``assembler.last_reject``; still answer it in lockstep), LINK_LOST (the link just went
+        lost) or TIMEOUT. Handles heartbeats and the lost-link check on the way.
+        """
+        if self.status is LinkStatus.CLOSED:
+            raise LinkError("poll() on a closed link")
+        clock = self._clock
+        deadline = clock() + timeout_s
+        pending = self._pending
+        while True:
+            while pending:
+                r = self._handle(pending.popleft())
+                if r != NOT_A_STEP:
+                    return r
+            now = clock()
+            if self._housekeeping(now):
+                return LINK_LOST
+            remaining = deadline - now
+            if remaining <= 0.0:
+                return TIMEOUT
+            self._receive(min(remaining, self._next_event(now)))
+
+    def _next_event(self, now: float) -> float:
+        """Seconds until housekeeping has something to do (heartbeat due, link-lost check)."""
+        wait = self._next_hb - now if self.vehicle_address is not None else 1.0
+        if self.status is LinkStatus.CONNECTED:
+            wait = min(wait, self._last_rx + self.cfg.link_lost_timeout_s - now)
+        return max(wait, 0.0) + 1e-4
+
+    def _handle(self, msg) -> int:
+        mid = msg._header.msgId   # not msg.id: HIGHRES_IMU has a field named "id"
+        if mid == _MSG_ID_HEARTBEAT:
+            self.vehicle_armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+            return NOT_A_STEP
+        return self.assembler.on_message(msg)
+
+    def _receive(self, wait_s: float, sink: Callable | None = None) -> int:
+        """Read every datagram available (waiting up to wait_s for the first one); parsed
+        vehicle messages go to ``sink`` (default: the pending queue). Returns datagrams read."""
+        sock = self._sock
+        n = 0
+        while True:
+            try:
+                data, addr = sock.recvfrom(self._rxbuf_size)
+            except BlockingIOError:
+                if n or wait_s <= 0.0:
+                    return n
+                self._poller.poll(math.ceil(wait_s * 1000.0))
+                wait_s = 0.0
+                continue
+            except ConnectionRefusedError:   # ICMP from an earlier send: harmless for UDP
+                continue
+            n += 1
+            self._on_datagram(data, addr, sink)
+
+    def _on_datagram(self, data: bytes, addr, sink) -> None:
+        c = self.counts
+        c["rx_datagrams"] += 1
+        mav = self.mav
+        try:
+            msgs = mav.parse_buffer(data)
+        except Exception:               # a malformed frame must not kill the service
+            msgs = None
+            c["rx_bad"] += 1
+            mav.buf_index = len(mav.buf)
+        if mav.buf_index != len(mav.buf):
+            # A datagram is self-contained: never complete its cut-off tail with the next one.
+            c["rx_bad"] += 1
+            mav.buf = bytearray()
+            mav.buf_index = 0
+            mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+        if not msgs:
+            return
+        t_unix = time.time()
+        logged = []
+        vehicle_heard = False
+        push = self._pending.append if sink is None else sink
+        for m in msgs:
+            if m._header.msgId == _MSG_ID_BAD_DATA:
+                c["rx_bad"] += 1
+                continue
+            logged.append(m.get_msgbuf())
+            if m._header.srcSystem != VEHICLE_SYSTEM_ID:
+                c["rx_foreign"] += 1
+                continue
+            c["rx_messages"] += 1
+            vehicle_heard = True
+            push(m)
+        if self._tlog is not None and logged:
+            self._tlog.write_many(logged, t_unix)
+        if vehicle_heard:
+            self._last_rx = self._clock()
+            if self._mode == "udpin":
+                self.vehicle_address = addr
+            if self.status is not LinkStatus.CONNECTED:
+                first = self.status is LinkStatus.WAITING
+                self.status = LinkStatus.CONNECTED
+                self.status_reason = f"vehicle heard from {addr[0]}:{addr[1]}"
+                if first:   # greet at once rather than at the next poll
+                    self._housekeeping(self._clock())
+
+    def _housekeeping(self, now: float) -> bool:
+        """Heartbeat, tlog flush, lost-link check. True when the link just went lost."""
+        if now >= self._next_hb and self.vehicle_address is not None:  # due at once when heard
+            self._send(self.mav.heartbeat_encode(
+                mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
+                mavlink2.MAV_STATE_ACTIVE))
+            self._next_hb = max(self._next_hb + self._hb_period, now)
+            if self._tlog is not None:
+                self._tlog.maybe_flush()
+        if self.status is LinkStatus.CONNECTED:
+            silent = now - self._last_rx
+            if silent > self.cfg.link_lost_timeout_s:
+                self.status = LinkStatus.LOST
+                self.status_reason = (f"no message from the vehicle for {silent:.2f} s "
+                                      f"(link_lost_timeout_s = {self.cfg.link_lost_timeout_s:g}); "
+                                      f"last step time_usec = {self.assembler.last_imu_time_usec}")
+                return True
+        return False
+
+    # --- send ------------------------------------------------------------------------------
+    def _send(self, msg) -> None:
+        if self.vehicle_address is None:
+            raise LinkError("no vehicle address yet (nothing heard from the vehicle)")
+        mav = self.mav
+        buf = msg.pack(mav)
+        mav.seq = (mav.seq + 1) & 0xFF    # pack() alone does not advance the sequence
+        try:
+            self._sock.sendto(buf, self.vehicle_address)
+        except OSError as exc:
+            if exc.errno not in (errno.ECONNREFUSED, errno.ENOBUFS, errno.EAGAIN):
+                raise
+            self.counts["tx_errors"] += 1
+        self.counts["tx_messages"] += 1
+        if self._tlog is not None:
+            self._tlog.write(buf)
+
+    def send_motor_fractions(self, fractions, time_usec: int | None = None) -> None:
+        """SET_ACTUATOR_CONTROL_TARGET (target 1/1, group 0), controls[0..3] = motors 1..4 as
+        fractions of max thrust. ``time_usec`` defaults to the last HIGHRES_IMU heard (lockstep
+        echo). ValueError on a non-finite fraction (the vehicle would ignore the message)."""
+        c = self._controls
+        c[0], c[1], c[2], c[3] = (float(f) for f in fractions)
+        if not math.isfinite(c[0] + c[1] + c[2] + c[3]):
+            raise ValueError(f"non-finite motor fraction in {c[:4]}")
+        t = self.assembler.last_imu_time_usec if time_usec is None else time_usec
+        self._send(self.mav.set_actuator_control_target_encode(
+            max(t, 0), 0, VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID, c))
+
+    def publish_estimates(self, values: Mapping[str, float], force: bool = False) -> bool:
+        """NAMED_VALUE_FLOAT per entry (name <= 10 ASCII chars; NaN = not valid), at most
+        ``publish_hz`` (unless ``force``). Returns True when sent."""
+        now = self._clock()
+        if not force and now < self._next_publish:
+            return False
+        if self.vehicle_address is None:
+            return False
+        self._next_publish = max(self._next_publish + self._publish_period, now)
+        t_ms = int((now - self._t_open) * 1000.0) & 0xFFFFFFFF
+        for name, value in values.items():
+            b = self._names.get(name)
+            if b is None:
+                b = name.encode("ascii")
+                if not 0 < len(b) <= NAME_MAX_CHARS:
+                    raise ValueError(f"NAMED_VALUE_FLOAT name {name!r}: 1..{NAME_MAX_CHARS} chars")
+                self._names[name] = b
+            self._send(self.mav.named_value_float_encode(t_ms, b, float(value)))
+        return True
+
+    # --- commands --------------------------------------------------------------------------
+    def command_long(self, command: int, params=(), timeout_s: float | None = None,
+                     retries: int | None = None) -> int:
+        """Send COMMAND_LONG to 1/1 and wait for its COMMAND_ACK; resend (confirmation + 1)
+        after each timeout. Returns the MAV_RESULT; CommandError(result=None) if no ACK.
+        Telemetry arriving meanwhile is queued for the next poll(), not lost."""
+        timeout = self.cfg.ack_timeout_s if timeout_s is None else timeout_s
+        tries = 1 + (self.cfg.command_retries if retries is None else retries)
+        p = [float(v) for v in params] + [0.0] * (7 - len(params))
+        acks: list = []
+
+        def sink(m):
+            if m._header.msgId == _MSG_ID_COMMAND_ACK and m.command == command:
+                acks.append(m)
+            else:
+                self._pending.append(m)
+
+        for attempt in range(tries):
+            self._send(self.mav.command_long_encode(VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID,
+                                                    command, min(attempt, 255), *p))
+            deadline = self._clock() + timeout
+            while True:
+                now = self._clock()
+                self._housekeeping(now)
+                remaining = deadline - now
+                if remaining <= 0.0:
+                    break
+                self._receive(min(remaining, self._next_event(now)), sink)
+                if acks:
+                    return int(acks[-1].result)
+        raise CommandError(f"no COMMAND_ACK for command {command} after {tries} attempt(s) "
+                           f"of {timeout:g} s", None)
+
+    def _arm_disarm(self, arm: bool, timeout_s, retries) -> None:
+        result = self.command_long(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0,),
+                                   timeout_s, retries)
+        if result != mavlink2.MAV_RESULT_ACCEPTED:
+            name = mavlink2.enums["MAV_RESULT"].get(result)
+            raise CommandError(f"{'arm' if arm else 'disarm'} refused: "
+                               f"{name.name if name else result}", result)
+
+    def arm(self, timeout_s: float | None = None, retries: int | None = None) -> None:
+        """MAV_CMD_COMPONENT_ARM_DISARM param1 = 1; CommandError unless ACCEPTED."""
+        self._arm_disarm(True, timeout_s, retries)
+
+    def disarm(self, timeout_s: float | None = None, retries: int | None = None) -> None:
+        """MAV_CMD_COMPONENT_ARM_DISARM param1 = 0; CommandError unless ACCEPTED."""
+        self._arm_disarm(False, timeout_s, retries)

@@ -1,0 +1,108 @@
+"""gcs_estimator.config: strict validation, one-line errors, service.toml matches vehicle.toml."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import sys
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+from pathlib import Path
+
+import pytest
+
+from gcs_estimator.config import (ConfigError, ServiceConfig, load_service_config,
+                                  parse_connect_url, parse_service_config)
+
+ROOT = Path(__file__).resolve().parents[1]
+SERVICE = ROOT / "configs" / "service.toml"
+
+
+def _data():
+    with SERVICE.open("rb") as f:
+        return tomllib.load(f)
+
+
+def test_shipped_config_loads_frozen():
+    cfg = load_service_config(SERVICE)
+    assert isinstance(cfg, ServiceConfig)
+    assert cfg.link.connect == "udpin:0.0.0.0:14550"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.link.heartbeat_hz = 2.0  # type: ignore[misc]
+
+
+def test_matches_vehicle_geometry_and_noise_but_not_mass_inertia_wind():
+    with (ROOT / "configs" / "vehicle.toml").open("rb") as f:
+        veh = tomllib.load(f)
+    cfg = load_service_config(SERVICE)
+    for key in ("arm_length_m", "max_thrust_per_motor_n", "yaw_moment_per_thrust_m",
+                "motor_time_constant_s"):
+        assert getattr(cfg.airframe, key) == veh["vehicle"][key], key
+    for key in ("attitude_noise_rad", "gyro_noise_rad_s", "accel_noise_m_s2",
+                "position_noise_m", "velocity_noise_m_s"):
+        assert getattr(cfg.filters, key) == veh["sensors"][key], key
+    keys = [k for sec in _data().values() for k in sec]
+    assert not [k for k in keys if any(w in k for w in ("mass", "inertia", "wind"))]
+
+
+@pytest.mark.parametrize("section,key,value,needle", [
+    ("airframe", "arm_length_m", 0.0, "[airframe] arm_length_m = 0.0: out of range (0, 5]"),
+    ("airframe", "max_thrust_per_motor_n", "6", "expected a number in (0, 500]"),
+    ("link", "heartbeat_hz", 100.0, "[link] heartbeat_hz = 100.0: out of range [0.1, 50]"),
+    ("link", "command_retries", 2.5, "command_retries = 2.5: expected an integer in [0, 20]"),
+    ("link", "connect", "tcp:1.2.3.4:5", "connect = 'tcp:1.2.3.4:5'"),
+    ("link", "connect", "udpin:0.0.0.0:70000", "PORT in [0, 65535]"),
+    ("filters", "gyro_noise_rad_s", float("nan"), "gyro_noise_rad_s = nan: out of range"),
+    ("filters", "fuse_accel", 1, "fuse_accel = 1: expected true or false"),
+    ("filters", "attitude_jerk_psd", True, "expected a number"),
+])
+def test_bad_values_one_line_naming_key_value_range(section, key, value, needle):
+    d = _data()
+    d[section][key] = value
+    with pytest.raises(ConfigError) as ei:
+        parse_service_config(d, "svc.toml")
+    msg = str(ei.value)
+    assert needle in msg and "\n" not in msg and msg.startswith("svc.toml: ")
+
+
+def test_unknown_and_missing_keys_and_sections():
+    d = _data()
+    d["filters"]["gyro_noise"] = 0.1                                  # a typo is not a default
+    with pytest.raises(ConfigError, match=r"\[filters\] unknown key 'gyro_noise'"):
+        parse_service_config(d)
+    d = _data()
+    del d["link"]["dt_max_s"]
+    with pytest.raises(ConfigError, match=r"\[link\] missing key 'dt_max_s'"):
+        parse_service_config(d)
+    d = _data()
+    d["vehicle"] = {"mass_kg": 1.0}                                   # the service must not know it
+    with pytest.raises(ConfigError, match=r"unknown section \[vehicle\]"):
+        parse_service_config(d)
+    d = _data()
+    del d["airframe"]
+    with pytest.raises(ConfigError, match=r"missing section \[airframe\]"):
+        parse_service_config(d)
+    d = _data()
+    d["link"]["dt_min_s"] = 0.05
+    d["link"]["dt_max_s"] = 0.01
+    with pytest.raises(ConfigError, match="dt_min_s = 0.05: must be below dt_max_s"):
+        parse_service_config(d)
+
+
+def test_file_errors(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_service_config(tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[link\n")
+    with pytest.raises(ConfigError, match="invalid TOML"):
+        load_service_config(bad)
+
+
+def test_parse_connect_url():
+    assert parse_connect_url("udpin:0.0.0.0:14550") == ("udpin", "0.0.0.0", 14550)
+    assert parse_connect_url("udpout:127.0.0.1:14551") == ("udpout", "127.0.0.1", 14551)
+    with pytest.raises(ValueError):
+        parse_connect_url("udp:localhost")
