@@ -1,0 +1,197 @@
+"""``sim-vehicle``: the simulated quad-rotor behind a MAVLink 2 link (see docs/vehicle.md).
+
+    sim-vehicle --config FILE [--scenario FILE] [--gcs URL] [--lockstep|--realtime]
+                [--duration-s S] [--seed N] [--log-dir DIR] [--rate-hz HZ]
+
+The first seven options are the contract's (../shared/design/INTERFACE.md). Exit codes: 0 after
+--duration-s of vehicle time or on SIGINT/SIGTERM (files flushed), 2 for bad input (one stderr
+line ``sim-vehicle: error: ...``), 1 for an unexpected failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime as _dt
+import logging
+import os
+import sys
+from typing import Any, Sequence
+
+import numpy as np
+
+from .config import ConfigError, VehicleConfig, read_toml, vehicle_config_from_dict
+from .scenario import Scenario, load_scenario
+from .udp import UdpEndpoint, UrlError
+
+PROG = "sim-vehicle"
+DEFAULT_GCS = "udpout:127.0.0.1:14550"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=PROG, description="Simulated quad-rotor speaking MAVLink 2 over UDP.")
+    p.add_argument("--config", required=True, metavar="FILE",
+                   help="vehicle TOML (configs/vehicle.toml documents every key)")
+    p.add_argument("--scenario", metavar="FILE",
+                   help="scenario TOML: mass events, wind (default: calm)")
+    p.add_argument("--gcs", default=DEFAULT_GCS, metavar="URL",
+                   help=f"udpout:HOST:PORT or udpin:HOST:PORT (default {DEFAULT_GCS})")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", dest="lockstep", action="store_true",
+                      help="step only on the command answering the last HIGHRES_IMU")
+    mode.add_argument("--realtime", dest="lockstep", action="store_false",
+                      help="step on the wall clock (default)")
+    p.set_defaults(lockstep=False)
+    p.add_argument("--duration-s", type=float, metavar="S",
+                   help="exit 0 after S seconds of vehicle time (default: run until signalled)")
+    p.add_argument("--seed", type=int, metavar="N", help="noise seed (overrides [sim].seed)")
+    p.add_argument("--log-dir", metavar="DIR",
+                   help="truth.json, truth.csv, vehicle.log (default sim_logs/<UTC timestamp>)")
+    p.add_argument("--rate-hz", type=float, metavar="HZ",
+                   help="control rate (overrides [sim].control_rate_hz)")
+    return p
+
+
+def load_config(path: str, rate_hz: float | None, seed: int | None) -> VehicleConfig:
+    """The vehicle config with the command-line overrides, validated by config.py's rules."""
+    doc = read_toml(path)
+    sim = doc.get("sim", {})
+    if isinstance(sim, dict) and (rate_hz is not None or seed is not None):
+        sim = dict(sim)
+        if rate_hz is not None:
+            sim["control_rate_hz"] = rate_hz
+        if seed is not None:
+            sim["seed"] = seed
+        doc = {**doc, "sim": sim}
+    return vehicle_config_from_dict(doc, path)
+
+
+def _jsonable(x: Any) -> Any:
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return {f.name: _jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)}
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    return x
+
+
+def truth_params(cfg: VehicleConfig, scenario: Scenario, args: argparse.Namespace,
+                 started_utc: str) -> dict[str, Any]:
+    return {
+        "vehicle": _jsonable(cfg.vehicle),
+        "rig": _jsonable(cfg.rig),
+        "sim": _jsonable(cfg.sim),
+        "sensors": _jsonable(cfg.sensors),
+        "scenario": {
+            "events": _jsonable(scenario.events),
+            "wind_torque_n_m": _jsonable(scenario.wind_torque_n_m),
+            "gust": _jsonable(scenario.gust),
+        },
+        "config_path": os.path.abspath(cfg.path),
+        "scenario_path": os.path.abspath(args.scenario) if args.scenario else None,
+        "control_rate_hz": cfg.sim.control_rate_hz,
+        "physics_rate_hz": cfg.sim.control_rate_hz * cfg.sim.physics_substeps,
+        "seed": cfg.sim.seed,
+        "time_mode": "lockstep" if args.lockstep else "realtime",
+        "gcs": args.gcs,
+        "started_utc": started_utc,
+    }
+
+
+def _make_logger(log_dir: str) -> logging.Logger:
+    log = logging.getLogger("sim_vehicle")
+    log.setLevel(logging.INFO)
+    log.propagate = False
+    for h in list(log.handlers):
+        log.removeHandler(h)
+        h.close()
+    fmt = logging.Formatter("%(asctime)s %(levelname)s %(message)s")
+    fh = logging.FileHandler(os.path.join(log_dir, "vehicle.log"), encoding="utf-8")
+    sh = logging.StreamHandler(sys.stderr)
+    for h in (fh, sh):
+        h.setFormatter(fmt)
+        log.addHandler(h)
+    return log
+
+
+def _error(msg: str) -> int:
+    print(f"{PROG}: error: {' '.join(str(msg).split())}", file=sys.stderr)
+    return 2
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.duration_s is not None and not args.duration_s > 0.0:
+        return _error(f"--duration-s {args.duration_s!r} must be > 0")
+    try:
+        cfg = load_config(args.config, args.rate_hz, args.seed)
+        scenario = (load_scenario(args.scenario, base_mass_kg=cfg.vehicle.mass_kg)
+                    if args.scenario else Scenario.calm())
+        endpoint = UdpEndpoint(args.gcs)
+    except (ConfigError, UrlError) as e:
+        return _error(str(e))
+    except OSError as e:  # e.g. udpin port already in use
+        return _error(f"--gcs {args.gcs!r}: {e.strerror or e}")
+
+    # imported here so that `--help` and bad input stay fast
+    from .link import VehicleLink
+    from .truth import TruthWriter
+    from .world import World
+
+    now = _dt.datetime.now(_dt.timezone.utc)
+    started_utc = now.isoformat(timespec="milliseconds")
+    log_dir = args.log_dir or os.path.join("sim_logs", now.strftime("%Y%m%dT%H%M%S.%fZ"))
+    try:
+        truth = TruthWriter(log_dir)
+    except OSError as e:
+        return _error(f"--log-dir {log_dir!r}: {e.strerror or e}")
+    log = _make_logger(log_dir)
+    params = truth_params(cfg, scenario, args, started_utc)
+    truth.write_params(params)
+
+    world = World(cfg, scenario, cfg.sim.seed)
+    link = VehicleLink(world, endpoint, truth, log, lockstep=args.lockstep,
+                       duration_s=args.duration_s, command_timeout_s=cfg.sim.command_timeout_s)
+    link.install_signal_handlers()
+    log.info("%s: config %s, scenario %s, %s at %g Hz (physics %g Hz), gcs %s, seed %d, "
+             "logs in %s", PROG, cfg.path, args.scenario or "calm",
+             params["time_mode"], cfg.sim.control_rate_hz, params["physics_rate_hz"],
+             args.gcs, cfg.sim.seed, log_dir)
+    code = 0
+    try:
+        link.run()
+    except Exception:  # keep the truth already simulated; say what broke
+        log.exception("unexpected failure at t = %.6f s", world.t_s)
+        link.stop_reason = "error"
+        code = 1
+    finally:
+        run = {
+            "stop_reason": link.stop_reason,
+            "steps": world.k,
+            "vehicle_time_s": world.t_s,
+            "wall_time_s": link.wall_end - link.wall_start,
+            "final_mass_kg": world.mass_kg,
+            "link_counters": link.counters.as_dict(),
+            "realtime_step_lateness": link.timing_summary(),
+        }
+        truth.close()
+        truth.write_params({**params, "run": run})
+        log.info("exit (%s) at t = %.3f s after %d steps, %.3f s wall; link: %s",
+                 link.stop_reason, world.t_s, world.k, run["wall_time_s"],
+                 link.counters.line())
+        timing = run["realtime_step_lateness"]
+        if timing:
+            log.info("realtime step lateness: p50 %.1f us, p99 %.1f us, max %.1f us",
+                     timing["p50_s"] * 1e6, timing["p99_s"] * 1e6, timing["max_s"] * 1e6)
+        endpoint.close()
+        for h in list(log.handlers):
+            h.flush()
+    return code
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
