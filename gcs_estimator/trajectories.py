@@ -18,6 +18,14 @@ of ~15–25° peak makes sin²φ large enough to reveal Izz through m22 = Iyy co
 rig. On the rig y is free and roll tilts the thrust sideways, so roll must stay zero-mean; the
 optional :func:`lateral_roll_correction_rad` adds a small, slow PD term on y (when the caller has y).
 
+Free flight (x and y free, no drag): a tilt reference whose time integral has a non-zero mean makes the
+vehicle drift at constant speed. :func:`free_flight_multisine` (kept as it was) drifts ~3 m in 10 s;
+:func:`free_flight_multisine_low_drift` keeps the same roll/pitch amplitudes and frequencies but uses
+:func:`zero_drift_phase_rad` (zero mean horizontal velocity for a sine under the envelope) and moves
+the yaw lines ≥ 0.9 rad/s away from every roll/pitch line, so the second-order ψ·φ, ψ·θ thrust-tilt
+terms beat quickly instead of acting as a slowly varying push. :func:`horizontal_excursion_m`
+measures this on the ideal kinematics (perfect tracking, thrust balancing gravity).
+
 Pure functions and frozen dataclasses; no I/O.
 """
 from __future__ import annotations
@@ -38,6 +46,9 @@ __all__ = [
     "MultiSineExcitation",
     "rig_multisine",
     "free_flight_multisine",
+    "zero_drift_phase_rad",
+    "free_flight_multisine_low_drift",
+    "horizontal_excursion_m",
     "LateralCorrectionGains",
     "lateral_roll_correction_rad",
 ]
@@ -189,6 +200,77 @@ def free_flight_multisine(start_s: float = 4.0, roll_peak_deg: float = 20.0,
         SineComponent("psi", 0.4 * y, 1.3 * math.sqrt(7.0), 1.5),
     )
     return MultiSineExcitation(comps, start_s)
+
+
+def zero_drift_phase_rad(omega_rad_s: float) -> float:
+    """Phase φ (rad) for which the tilt e(τ) sin(ω τ + φ) adds no mean horizontal velocity.
+
+    Small-angle: the horizontal velocity is ∝ ∫₀^τ e(s) sin(ω s + φ) ds. Its non-oscillating part
+    (the drift speed) is D(φ) = cos φ (1/ω − I_s) − sin φ I_c with I_s, I_c = ∫₀^∞ e^{−2s³} (sin, cos)(ω s) ds
+    (the envelope deficit 1 − e(s) = e^{−2s³}). D(φ) = 0 ⇔ φ = atan2(1/ω − I_s, I_c).
+    The integrals are taken by composite Simpson on [0, 3] s (e^{−54} beyond), 3000 intervals.
+    """
+    w = float(omega_rad_s)
+    if not (math.isfinite(w) and 0.0 < w <= 100.0):
+        raise ValueError(f"omega_rad_s = {omega_rad_s!r} must be in (0, 100]")
+    n = 3000
+    s = np.linspace(0.0, 3.0, n + 1)
+    weights = np.ones(n + 1)
+    weights[1:-1:2], weights[2:-1:2] = 4.0, 2.0
+    weights *= (3.0 / n) / 3.0
+    env_deficit = np.exp(-2.0 * s ** 3)
+    i_s = float(weights @ (env_deficit * np.sin(w * s)))
+    i_c = float(weights @ (env_deficit * np.cos(w * s)))
+    return math.atan2(1.0 / w - i_s, i_c)
+
+
+# Yaw lines of the low-drift design: 1.2·{1, 2√3} rad/s, ≥ 0.9 rad/s from roll 2.2·{1, √2} and pitch
+# π·{1, golden}; phases picked on a 36×36 grid minimising the 60 s excursion of horizontal_excursion_m
+# at the default peaks (1.15 m, vs 1.44 m with no yaw at all and 7–96 m with the original yaw lines).
+_LOW_DRIFT_YAW = ((1.2, 1.9), (1.2 * 2.0 * math.sqrt(3.0), 0.2))   # (ω rad/s, phase rad)
+
+
+def free_flight_multisine_low_drift(start_s: float = 4.0, roll_peak_deg: float = 20.0,
+                                    pitch_peak_deg: float = 12.0,
+                                    yaw_peak_deg: float = 20.0) -> MultiSineExcitation:
+    """Free-flight multi-sine with bounded horizontal excursion (see the module docstring).
+
+    Roll/pitch: the :func:`rig_multisine` amplitudes and frequencies, phases from
+    :func:`zero_drift_phase_rad`. Yaw: 60 % / 40 % of the peak at 1.2 and 1.2·2√3 rad/s.
+    """
+    base = rig_multisine(start_s, roll_peak_deg, pitch_peak_deg)
+    comps = tuple(SineComponent(c.axis, c.amplitude_rad, c.omega_rad_s, zero_drift_phase_rad(c.omega_rad_s))
+                  for c in base.components)
+    y = math.radians(yaw_peak_deg)
+    (w1, ph1), (w2, ph2) = _LOW_DRIFT_YAW
+    comps += (SineComponent("psi", 0.6 * y, w1, ph1), SineComponent("psi", 0.4 * y, w2, ph2))
+    return MultiSineExcitation(comps, start_s)
+
+
+def horizontal_excursion_m(excitation, duration_s: float, dt_s: float = 0.004,
+                           g_m_s2: float = 9.80665) -> np.ndarray:
+    """max |x|, max |y| (m, NED) over ``duration_s`` from the excitation start, on ideal kinematics.
+
+    The vehicle follows η_d exactly, starts at rest, and its thrust balances gravity
+    (T = m g / (cθ cφ)); the horizontal acceleration is then −T/m times the first two entries of the
+    ZYX third column R e_z = (cψ sθ cφ + sψ sφ, sψ sθ cφ − cψ sφ, cθ cφ). No drag (as in the
+    simulator). Integrated by semi-implicit Euler. ``excitation`` has ``reference(t)`` and ``start_s``.
+    """
+    if not (math.isfinite(duration_s) and duration_s > 0.0 and math.isfinite(dt_s) and dt_s > 0.0):
+        raise ValueError(f"duration_s = {duration_s!r}, dt_s = {dt_s!r} must be finite and > 0")
+    t0 = float(getattr(excitation, "start_s", 0.0))
+    v = np.zeros(2)
+    x = np.zeros(2)
+    peak = np.zeros(2)
+    for k in range(int(round(duration_s / dt_s))):
+        psi, theta, phi = excitation.reference(t0 + k * dt_s)[0]
+        cps, sps, cth, sth, cph, sph = (math.cos(psi), math.sin(psi), math.cos(theta), math.sin(theta),
+                                        math.cos(phi), math.sin(phi))
+        t_over_m = g_m_s2 / (cth * cph)
+        v += dt_s * (-t_over_m) * np.array([cps * sth * cph + sps * sph, sps * sth * cph - cps * sph])
+        x += dt_s * v
+        peak = np.maximum(peak, np.abs(x))
+    return peak
 
 
 @dataclass(frozen=True)
