@@ -33,7 +33,7 @@ from typing import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from .telemetry import VEHICLE_COMPONENT_ID, VEHICLE_SYSTEM_ID, TelemetryEncoder
+from .telemetry import VEHICLE_COMPONENT_ID, VEHICLE_SYSTEM_ID, TelemetryEncoder, _mcrf4xx
 from .truth import TruthWriter
 from .udp import UdpEndpoint
 from .world import World
@@ -50,6 +50,42 @@ _ID_ACT_TARGET = mavlink2.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET
 _ID_BAD_DATA = mavlink2.MAVLINK_MSG_ID_BAD_DATA
 _ID_UNKNOWN = mavlink2.MAVLINK_MSG_ID_UNKNOWN
 _CMD_ARM_DISARM = mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
+
+# Fast path for the lockstep hot message: a datagram that is exactly one unsigned MAVLink 2
+# SET_ACTUATOR_CONTROL_TARGET frame is checked (length, CRC) and unpacked with struct; anything
+# else goes through pymavlink's parser. Both give the same fields and the same counters.
+_SACT = mavlink2.MAVLink_set_actuator_control_target_message
+_SACT_UNPACK = _SACT.unpacker.unpack
+_SACT_SIZE = _SACT.unpacker.size
+_SACT_CRC_EXTRA = bytes((_SACT.crc_extra,))
+_SACT_ID = (_ID_ACT_TARGET & 0xFF, (_ID_ACT_TARGET >> 8) & 0xFF, _ID_ACT_TARGET >> 16)
+assert _SACT.unpacker.format == "<Q8fBBB"
+
+
+class _ActuatorTarget:
+    """The fields of a SET_ACTUATOR_CONTROL_TARGET that _on_actuator_target reads."""
+
+    __slots__ = ("time_usec", "controls", "group_mlx", "target_system", "target_component")
+
+    def __init__(self, payload: bytes) -> None:
+        t = _SACT_UNPACK(payload)
+        self.time_usec = t[0]
+        self.controls = list(t[1:9])
+        self.group_mlx, self.target_system, self.target_component = t[9], t[10], t[11]
+
+
+def _fast_actuator_target(data) -> _ActuatorTarget | None:
+    n = len(data)
+    if n < 13 or data[0] != 0xFD or data[2] != 0 or data[3] != 0:
+        return None
+    mlen = data[1]
+    if (n != mlen + 12 or mlen > _SACT_SIZE or data[7] != _SACT_ID[0] or data[8] != _SACT_ID[1]
+            or data[9] != _SACT_ID[2]):
+        return None
+    if data[n - 2] | (data[n - 1] << 8) != _mcrf4xx(bytes(data[1:n - 2]) + _SACT_CRC_EXTRA,
+                                                    0xFFFF):
+        return None   # pymavlink counts it as bad data
+    return _ActuatorTarget(bytes(data[10:n - 2]) + bytes(_SACT_SIZE - mlen))
 
 
 class LinkCounters:
@@ -283,6 +319,11 @@ class VehicleLink:
         c = self.counters
         c.rx_datagrams += 1
         rx = self.rx
+        m = _fast_actuator_target(data)
+        if m is not None:
+            c.rx_messages += 1
+            self._on_actuator_target(m)
+            return
         msgs = rx.parse_buffer(data)
         if rx.buf_len() != 0:
             # A datagram ends mid-frame: drop the tail, never glue it to the next datagram.

@@ -8,7 +8,15 @@ module only packs them. Ground truth never passes through here.
 
 from __future__ import annotations
 
+import struct
+
 from pymavlink.dialects.v20 import common as mavlink2
+
+try:  # what pymavlink itself uses for the checksum when it is installed
+    from fastcrc.crc16 import mcrf4xx as _mcrf4xx
+except ImportError:  # pragma: no cover - pymavlink's own (pure Python) CRC
+    def _mcrf4xx(data, initial=0xFFFF):
+        return mavlink2.x25crc(bytes(data)).crc
 
 VEHICLE_SYSTEM_ID = 1
 VEHICLE_COMPONENT_ID = 1  # MAV_COMP_ID_AUTOPILOT1
@@ -17,6 +25,41 @@ UINT16_MAX = 65535
 # HIGHRES_IMU.fields_updated: bits 0-2 accel x/y/z, bits 3-5 gyro x/y/z
 HIGHRES_IMU_ACCEL_GYRO = 0b111111
 _ZERO_ACTUATORS = [0.0] * 32
+_HEADER = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+
+
+class _Framer:
+    """MAVLink 2 framing of one message type, byte for byte what pymavlink's
+    ``MAVLink_message._pack`` produces for an unsigned link (trailing payload zeros stripped,
+    at least one byte kept; CRC-16/MCRF4XX over header[1:] + payload + crc_extra), without
+    building a message object. The payload layout and crc_extra come from pymavlink's class.
+    """
+
+    __slots__ = ("pack_payload", "msgid", "crc_extra")
+
+    def __init__(self, msg_cls) -> None:
+        self.pack_payload = msg_cls.unpacker.pack
+        self.msgid = msg_cls.id
+        self.crc_extra = bytes((msg_cls.crc_extra,))
+
+    def frame(self, mav, payload: bytes) -> bytes:
+        payload = payload.rstrip(b"\x00") or payload[:1]
+        msgid = self.msgid
+        body = _HEADER.pack(253, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
+                            msgid & 0xFFFF, msgid >> 16)[1:] + payload
+        mav.seq = (mav.seq + 1) & 0xFF
+        return b"\xfd" + body + _CRC.pack(_mcrf4xx(body + self.crc_extra, 0xFFFF))
+
+
+_ATTITUDE = _Framer(mavlink2.MAVLink_attitude_message)
+_LOCAL_POSITION_NED = _Framer(mavlink2.MAVLink_local_position_ned_message)
+_ACTUATOR_OUTPUT_STATUS = _Framer(mavlink2.MAVLink_actuator_output_status_message)
+_HIGHRES_IMU = _Framer(mavlink2.MAVLink_highres_imu_message)
+# ACTUATOR_OUTPUT_STATUS carries 32 floats of which only motors 1..4 are non-zero: the other 28
+# are trailing zeros that the framing strips anyway, so they are not packed at all.
+_AOS_HEAD = struct.Struct("<QI4f")
+assert mavlink2.MAVLink_actuator_output_status_message.unpacker.format == "<QI32f"
 
 
 class TelemetryEncoder:
@@ -62,9 +105,30 @@ class TelemetryEncoder:
 
         att = [roll, pitch, yaw, p, q, r]; pos_vel = [x, y, z, vx, vy, vz] (NED);
         actuator_0_1 = applied thrust / max for motors 1..4; accel_gyro = [ax, ay, az,
-        gx, gy, gz] in FRD. Plain lists (``ndarray.tolist()``): pymavlink's struct packing
-        is faster on Python floats than on numpy scalars.
+        gx, gy, gz] in FRD. Plain lists of Python floats.
+
+        Packed directly with struct (see _Framer): the same bytes as :meth:`step_reference`
+        (pymavlink's message objects), which a signed link falls back to.
         """
+        mav = self.mav
+        if mav.signing.sign_outgoing:
+            return self.step_reference(time_usec, att, pos_vel, actuator_0_1, accel_gyro)
+        time_boot_ms = (time_usec // 1000) & 0xFFFFFFFF
+        a0, a1, a2, a3 = actuator_0_1
+        return b"".join((
+            _ATTITUDE.frame(mav, _ATTITUDE.pack_payload(time_boot_ms, *att)),
+            _LOCAL_POSITION_NED.frame(mav, _LOCAL_POSITION_NED.pack_payload(time_boot_ms,
+                                                                            *pos_vel)),
+            _ACTUATOR_OUTPUT_STATUS.frame(mav, _AOS_HEAD.pack(time_usec, N_MOTORS,
+                                                              a0, a1, a2, a3)),
+            _HIGHRES_IMU.frame(mav, _HIGHRES_IMU.pack_payload(
+                time_usec, *accel_gyro, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                HIGHRES_IMU_ACCEL_GYRO, 0)),
+        ))
+
+    def step_reference(self, time_usec: int, att: list[float], pos_vel: list[float],
+                       actuator_0_1: list[float], accel_gyro: list[float]) -> bytes:
+        """:meth:`step` through pymavlink's message objects (the reference for the tests)."""
         mav = self.mav
         time_boot_ms = (time_usec // 1000) & 0xFFFFFFFF
         a = self._actuator

@@ -40,17 +40,24 @@ class World:
         self.k = 0
         self.time_usec = 0
         self.t_s = 0.0
-        self.state = physics.initial_state()
+        self.state_list = physics.initial_state().tolist()
+        self._edu = physics._check_mode(self.rig_mode)
         self.mass_kg = float(cfg.vehicle.mass_kg)
         self.mass_changed = False
         self._environment()
         self.mass_changed = False
         self._measure()
 
+    @property
+    def state(self) -> np.ndarray:
+        """The true state (17,) as a new array (the world keeps it as a list, `state_list`)."""
+        return np.array(self.state_list)
+
     def advance(self, motor_cmd_n) -> None:
         """One control step with motor_cmd_n (4 thrusts, N) held; then re-measure."""
-        self.state = physics.step_control(self.state, motor_cmd_n, self.dt_s, self.substeps,
-                                          self.params, self.rig_mode, self.mass_kg, self.wind_b)
+        self.state_list = physics.step_control_list(
+            self.state_list, motor_cmd_n, self.dt_s, self.substeps, self.params, self.rig_mode,
+            self.mass_kg, self.wind_list)
         self.k += 1
         self.time_usec = int(round(self.k * 1e6 / self.rate_hz))
         self.t_s = self.time_usec * 1e-6
@@ -66,15 +73,11 @@ class World:
         self.wind_list = self.wind_b.tolist()
 
     def _measure(self) -> None:
-        s = self.state
-        sl = s.tolist()
-        self.state_list = sl
-        self.euler_rpy = physics.quat_to_euler_zyx(sl[6:10])
-        sf = physics.specific_force_b(s, self.params, self.mass_kg, self.rig_mode)
-        gyro, accel = self.sensors.imu(s, sf)
-        self.accel_gyro = accel.tolist() + gyro.tolist()
-        self.att = [float(v) for v in self.sensors.attitude(s)]
-        pos, vel = self.sensors.local_position(s)
-        self.pos_vel = pos.tolist() + vel.tolist()
+        # Plain floats throughout (numpy scalars cost ~10x per operation); the same values
+        # and noise order as physics.specific_force_b + Sensors.imu/attitude/local_position.
+        sl = self.state_list
+        self.euler_rpy = rpy = physics.quat_to_euler_zyx(sl[6:10])
+        sf = physics.specific_force_b_list(sl, self.mass_kg, self._edu)
+        self.accel_gyro, self.att, self.pos_vel = self.sensors.measure(sl, sf, rpy)
         inv = self._inv_fmax
         self.actuator_0_1 = [sl[13] * inv, sl[14] * inv, sl[15] * inv, sl[16] * inv]
