@@ -124,9 +124,12 @@ def test_signal_exits_cleanly_and_flushes(tmp_path, sig):
     finally:
         stop_process(p)
     data = np.genfromtxt(tmp_path / "truth.csv", delimiter=",", names=True)
-    assert data["t_s"][-1] > 1.1  # more than the 1 s flush boundary made it to the file
-    np.testing.assert_allclose(data["wind_x_n_m"], 0.05)
     truth = json.loads((tmp_path / "truth.json").read_text())
+    # Every simulated step reached the file, including those after the last whole-second flush
+    # (wall-clock load may slow a realtime run, so compare with what the vehicle says it ran).
+    assert truth["run"]["vehicle_time_s"] > 0.5
+    assert data["t_s"][-1] == pytest.approx(truth["run"]["vehicle_time_s"], abs=0.0041)
+    np.testing.assert_allclose(data["wind_x_n_m"], 0.05)
     assert truth["scenario_path"].endswith("wind.toml")
     assert truth["scenario"]["wind_torque_n_m"] == [0.05, -0.04, 0.0]
     assert truth["run"]["stop_reason"] == sig.name
