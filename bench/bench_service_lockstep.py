@@ -1,0 +1,79 @@
+"""Real-time factor of a full experiment in lockstep over UDP, at 250 and 500 Hz, with per-stage timing.
+
+Runs ``gcs-estimator experiment`` (in-process service + ``sim-vehicle --lockstep --rate-hz R`` subprocess on
+loopback) for the shipped experiment (default pitch_inertia: 60 s of vehicle time) at each rate, and
+prints vehicle s / wall s of the flight and the service's per-stage timing (recv/parse, filter,
+laws+mixer, send, telemetry→command latency, waiting for the vehicle). In lockstep the vehicle and the
+service alternate, so the factor is bounded by 1 / (vehicle step + service step + 2 UDP hops); the
+bare ping-pong floor of bench/bench_link_pingpong.py (if present) is printed beside it.
+
+Targets (issue 4, later): ≥ 5× real time at 500 Hz in lockstep; p99 telemetry→command < 1 ms.
+
+    .venv/bin/python bench/bench_service_lockstep.py [--experiment NAME] [--duration-s S] [--rates 250 500]
+"""
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from gcs_estimator.experiment import run_experiment  # noqa: E402
+from gcs_estimator.service import StageTimes  # noqa: E402
+
+
+def pingpong_floor() -> list[str]:
+    script = ROOT / "bench" / "bench_link_pingpong.py"
+    if not script.exists():
+        return ["(bench/bench_link_pingpong.py not present: no ping-pong floor)"]
+    try:
+        r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    except subprocess.TimeoutExpired:
+        return ["bench_link_pingpong.py: timed out"]
+    lines = (r.stdout.strip() or r.stderr.strip()).splitlines()
+    return [f"bench_link_pingpong.py (exit {r.returncode}):"] + ["  " + ln for ln in lines[-12:]]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--experiment", default="pitch_inertia")
+    ap.add_argument("--duration-s", type=float, default=None, help="default: the experiment's own duration")
+    ap.add_argument("--rates", type=float, nargs="+", default=[250.0, 500.0])
+    args = ap.parse_args()
+
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="bench_service_") as tmp:
+        for rate in args.rates:
+            t0 = time.perf_counter()
+            res = run_experiment(args.experiment, Path(tmp) / f"r{int(rate)}", duration_s=args.duration_s,
+                                 progress=None, vehicle_args=("--rate-hz", repr(rate)))
+            total = time.perf_counter() - t0
+            s = res.summary
+            lat = s.timing.get("latency", {})
+            rows.append((rate, res.sim_time_s, res.wall_time_s, s.real_time_factor, total, lat, res.status))
+            print(f"\n=== {args.experiment} at {rate:g} Hz, lockstep over UDP: {res.sim_time_s:.1f} s vehicle time in "
+                  f"{res.wall_time_s:.2f} s wall = {s.real_time_factor:.2f}× real time "
+                  f"({s.steps} steps, {1e6 * res.wall_time_s / max(s.steps, 1):.0f} µs per step; "
+                  f"{total:.1f} s with start-up and plots; {res.status})")
+            for line in StageTimes.format(s.timing):
+                print("  " + line)
+            for r in res.rows:
+                print(f"  {r.quantity}: estimate {r.estimate:.6g}, truth {r.truth:.6g}, error {r.error_pct:+.2f} %")
+    print("\nsummary")
+    print(f"{'rate Hz':>8s} {'sim s':>7s} {'wall s':>7s} {'× real':>7s} {'lat p50 µs':>11s} {'lat p99 µs':>11s}")
+    for rate, sim, wall, rtf, _total, lat, _st in rows:
+        print(f"{rate:8g} {sim:7.1f} {wall:7.2f} {rtf:7.2f} {lat.get('p50_us', float('nan')):11.0f} "
+              f"{lat.get('p99_us', float('nan')):11.0f}")
+    print()
+    for line in pingpong_floor():
+        print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,150 @@
+"""``gcs-estimator``: the ground-station service's command line (docs/service.md).
+
+    gcs-estimator run --connect URL --experiment NAME_OR_FILE --out DIR [--lockstep] [--duration-s S]
+                      [--dashboard[=spawn|web|off]] [--service-config FILE] [--quiet]
+    gcs-estimator experiment NAME [--vehicle-config FILE] [--scenario FILE] --out DIR [--duration-s S]
+                      [--seed N] [--dashboard[=...]] [--service-config FILE] [--quiet]
+    gcs-estimator replay FILE.tlog --experiment NAME_OR_FILE --out DIR [--service-config FILE] [--quiet]
+
+Exit codes: 0 when the run completed, 1 when it ended otherwise (link lost, interrupted, error; the
+outputs are still complete), 2 for bad input (one line ``gcs-estimator: error: ...`` on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from .config import ConfigError
+
+PROG = "gcs-estimator"
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse errors as one line (no usage block), exit 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        _error(f"{self.prog.split(' ', 1)[-1] + ': ' if ' ' in self.prog else ''}{message}")
+        raise SystemExit(EXIT_USAGE)
+
+
+def _error(msg: str) -> int:
+    print(f"{PROG}: error: {' '.join(str(msg).split())}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (v > 0.0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return v
+
+
+def _add_common(p: argparse.ArgumentParser, dashboard: bool = True) -> None:
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    p.add_argument("--service-config", metavar="FILE",
+                   help="service TOML (default configs/service.toml; airframe geometry, link, filters)")
+    if dashboard:
+        p.add_argument("--dashboard", nargs="?", const="spawn", default="off", choices=("off", "spawn", "web"),
+                       help="Rerun dashboard: --dashboard opens a native viewer, --dashboard=web serves one "
+                            "on 127.0.0.1 (dashboard.rrd is always written)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _OneLineParser(prog=PROG, description="Online identification of a quad-rotor's inertia, mass and wind "
+                                              "torque over MAVLink 2.")
+    sub = p.add_subparsers(dest="command", metavar="{run,experiment,replay}")
+    sub.required = True
+
+    r = sub.add_parser("run", help="fly an experiment with whatever vehicle answers at URL")
+    r.add_argument("--connect", required=True, metavar="URL", help="udpin:HOST:PORT or udpout:HOST:PORT")
+    r.add_argument("--experiment", required=True, metavar="NAME_OR_FILE",
+                   help="configs/experiments/NAME.toml or a TOML file")
+    r.add_argument("--lockstep", action="store_true",
+                   help="the vehicle runs in lockstep (accepted for symmetry with sim-vehicle; the service "
+                        "answers every step either way)")
+    r.add_argument("--duration-s", type=_positive, metavar="S", help="override the experiment's duration_s")
+    r.add_argument("--connect-timeout-s", type=_positive, default=30.0, metavar="S",
+                   help="give up when no telemetry arrives within S (default 30)")
+    _add_common(r)
+
+    e = sub.add_parser("experiment", help="start sim-vehicle (lockstep), fly NAME, compare with the truth; "
+                                          "NAME 'paper' runs the paper's five experiments")
+    e.add_argument("name", metavar="NAME", help="paper | an experiment name | a TOML file")
+    e.add_argument("--vehicle-config", metavar="FILE", help="vehicle TOML (default configs/vehicle.toml)")
+    e.add_argument("--scenario", metavar="FILE", help="scenario TOML (default: the experiment's own)")
+    e.add_argument("--duration-s", type=_positive, metavar="S", help="override the experiment's duration_s")
+    e.add_argument("--seed", type=int, metavar="N", help="vehicle noise seed")
+    _add_common(e)
+
+    rp = sub.add_parser("replay", help="re-run filtering + identification from a telemetry log")
+    rp.add_argument("tlog", metavar="FILE.tlog")
+    rp.add_argument("--experiment", required=True, metavar="NAME_OR_FILE")
+    rp.add_argument("--duration-s", type=_positive, metavar="S", help="override the experiment's duration_s")
+    _add_common(rp, dashboard=False)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "run":
+            return _cmd_run(args)
+        if args.command == "experiment":
+            from .experiment import main_experiment
+            return main_experiment(args)
+        if args.command == "replay":
+            from .replay import main_replay
+            return main_replay(args)
+    except ConfigError as exc:
+        return _error(str(exc))
+    except KeyboardInterrupt:
+        return EXIT_FAILED
+    return EXIT_USAGE
+
+
+def load_configs(experiment: str, service_config: str | None, duration_s: float | None,
+                 connect: str | None = None):
+    """(ExperimentConfig, ServiceConfig) with the command-line overrides; ConfigError on bad input."""
+    import dataclasses
+
+    from .config import load_service_config, parse_connect_url
+    from .experiment_config import CONFIGS_DIR, load_experiment_config, with_overrides
+
+    exp = load_experiment_config(experiment)
+    if duration_s is not None:
+        exp = with_overrides(exp, {"experiment.duration_s": float(duration_s)})
+    svc = load_service_config(service_config or CONFIGS_DIR / "service.toml")
+    if connect is not None:
+        try:
+            parse_connect_url(connect)
+        except ValueError as exc:
+            raise ConfigError(f"--connect: {exc}") from None
+        svc = dataclasses.replace(svc, link=dataclasses.replace(svc.link, connect=connect))
+    return exp, svc
+
+
+def _cmd_run(args) -> int:
+    from .service import Service
+
+    exp, svc = load_configs(args.experiment, args.service_config, args.duration_s, args.connect)
+    try:
+        service = Service(exp, svc, Path(args.out), dashboard=args.dashboard,
+                          progress=None if args.quiet else sys.stdout,
+                          meta={"command": "run", "lockstep": bool(args.lockstep)},
+                          connect_timeout_s=args.connect_timeout_s)
+    except OSError as exc:
+        return _error(f"--connect {args.connect!r}: {exc.strerror or exc}")
+    summary = service.run()
+    return EXIT_OK if summary.status == "completed" else EXIT_FAILED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,333 @@
+"""One control step of an identification experiment: references → laws → mixer → motor fractions.
+
+Pure composition of the adaptive laws (no sockets, clocks, files or logging): arrays and dt_s in,
+arrays out. Per step, with τ the flight time (s since the flight start) and the filtered state in the
+paper's frame (η = (ψ, θ, φ), z up):
+
+1. references: altitude z_d(τ) = take-off ramp + optional altitude sine (laws/mass.py
+   ``TakeoffSineReference``); attitude η_d(τ) = the excitation (trajectories.py: eq. 22 or the
+   multi-sine) + a slow position-hold tilt on the horizontal axes the vehicle is free to drift on
+   (the rig's y; x and y in free flight). The position-hold term is treated as quasi-static (its
+   derivatives are not fed forward): it is a few degrees at ≪ 1 Hz;
+2. thrust: the eq. (12) altitude law with the mass estimate (eq. 13 gradient / lag-aware identifier);
+3. torque: either the eq. (10)–(11) inertia controller with the lag-aware identifier
+   (``[attitude] controller = "inertia"``) or the eq. (15)–(18) wind MRAC (``"mrac"``). On the
+   educational rig the ψ row of τ_η is not commanded (the stand holds yaw);
+4. the mixer: (τ_η, thrust) → motor thrusts with attitude priority → fractions of max thrust.
+
+Every identifier uses only telemetry — η, η̇, z, v_z from the filters and the thrusts the vehicle
+reports as applied (ACTUATOR_OUTPUT_STATUS) — plus the references, which are functions of τ and of
+the recorded position. So a replay of the telemetry log recomputes the same estimates (replay.py).
+
+Adaptation runs only while airborne (z_up > ``airborne_z_m``) and, for the inertia laws, from the
+excitation start; on the ground contact torques and forces are not in the models.
+
+The record row (records.STEP_COLUMNS) is filled in place when one is given.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import mixer
+from . import trajectories as traj
+from .config import AirframeConfig
+from .experiment_config import AXIS_NAMES, ExperimentConfig
+from .laws import inertia as inertia_law
+from .laws import mass as mass_law
+from .laws import wind as wind_law
+from .laws.projection import inertia_box_around
+from .records import COL
+
+__all__ = ["Flight", "Estimates", "NAN3"]
+
+NAN3 = (math.nan, math.nan, math.nan)
+_STD_EVERY_STEPS = 25          # the inertia covariance is recomputed this often (rows hold it between)
+
+# contiguous column blocks of records.STEP_COLUMNS
+_C_ETA_D = COL["psi_d_rad"]
+_C_ETA = COL["psi_rad"]
+_C_ETA_DOT = COL["psi_dot_rad_s"]
+_C_Z_D = COL["z_up_d_m"]
+_C_Z = COL["z_up_m"]
+_C_VZ = COL["vz_up_m_s"]
+_C_Y = COL["y_m"]
+_C_MOT = COL["motor1_frac"]
+_C_CMD = COL["cmd1_frac"]
+_C_I = COL["ixx_kg_m2"]
+_C_ISTD = COL["ixx_std"]
+_C_M = COL["mass_kg"]
+_C_MSTD = COL["mass_std"]
+_C_W = COL["wind_x_n_m"]
+_C_IP = COL["ixx_paper"]
+_C_MP = COL["mass_paper"]
+assert _C_ETA_D + 3 == _C_ETA and _C_ETA + 3 == _C_ETA_DOT and _C_MOT + 4 == _C_CMD
+assert _C_I + 3 == _C_ISTD and _C_M + 1 == _C_MSTD
+
+
+@dataclass(frozen=True)
+class Estimates:
+    """The run's current estimates and which of them the excitation determined (FRD body axes)."""
+    inertia_kg_m2: tuple[float, float, float]
+    inertia_std_kg_m2: tuple[float, float, float]
+    mass_kg: float
+    mass_std_kg: float
+    wind_torque_n_m: tuple[float, float, float]
+    valid_inertia: tuple[bool, bool, bool]
+    valid_mass: bool
+    valid_wind: tuple[bool, bool, bool]
+    inertia_paper_kg_m2: tuple[float, float, float]
+    mass_paper_kg: float
+
+    def valid_dict(self) -> dict:
+        return {"inertia_kg_m2": list(self.valid_inertia), "mass_kg": self.valid_mass,
+                "wind_torque_n_m": list(self.valid_wind)}
+
+    def named_values(self) -> dict[str, float]:
+        """NAMED_VALUE_FLOAT names (≤ 10 chars) → value, NaN where not valid."""
+        def v(x: float, ok: bool) -> float:
+            return float(x) if ok else math.nan
+        i, w = self.inertia_kg_m2, self.wind_torque_n_m
+        vi, vw = self.valid_inertia, self.valid_wind
+        return {"est_ixx": v(i[0], vi[0]), "est_iyy": v(i[1], vi[1]), "est_izz": v(i[2], vi[2]),
+                "est_mass": v(self.mass_kg, self.valid_mass),
+                "est_wind_x": v(w[0], vw[0]), "est_wind_y": v(w[1], vw[1]), "est_wind_z": v(w[2], vw[2])}
+
+
+def _excitation(cfg: ExperimentConfig):
+    x = cfg.excitation
+    if x.kind == "eq22":
+        e = x.eq22
+        return traj.Eq22Excitation(axis=e.axis, start_s=x.start_s, amplitude_rad=math.radians(e.amplitude_deg),
+                                   omega_rad_s=e.omega_rad_s)
+    if x.kind == "multisine":
+        m = x.multisine
+        peaks = {"phi": m.roll_peak_deg, "theta": m.pitch_peak_deg, "psi": m.yaw_peak_deg}
+        # the trajectories designs (rig: rig_multisine + the original yaw lines; free flight: the
+        # low-drift phases and yaw lines, which bound the horizontal excursion); axes with peak 0 are dropped
+        design = (traj.free_flight_multisine if cfg.experiment.rig_mode == "educational"
+                  else traj.free_flight_multisine_low_drift)
+        base = design(x.start_s, peaks["phi"] or 1.0, peaks["theta"] or 1.0, peaks["psi"] or 1.0)
+        comps = tuple(c for c in base.components if peaks[AXIS_NAMES[traj.AXES[c.axis]]] > 0.0)
+        return traj.MultiSineExcitation(comps, x.start_s)
+    return None
+
+
+def _rows_mask(rows) -> tuple[bool, bool, bool]:
+    return tuple(a in rows for a in AXIS_NAMES)  # type: ignore[return-value]
+
+
+class Flight:
+    """The per-step composition for one experiment (see the module docstring).
+
+    ``airframe`` is the service's geometry (arm length, max thrust, yaw coefficient); nothing else
+    about the vehicle is known.
+    """
+
+    def __init__(self, cfg: ExperimentConfig, airframe: AirframeConfig) -> None:
+        self.cfg = cfg
+        self.duration_s = cfg.experiment.duration_s
+        self.rig = cfg.experiment.rig_mode == "educational"
+        self.airframe = mixer.Airframe(airframe.arm_length_m, airframe.max_thrust_per_motor_n,
+                                       airframe.yaw_moment_per_thrust_m)
+        self._fmax = float(airframe.max_thrust_per_motor_n)
+        self._alloc = mixer.allocation_matrix(self.airframe)
+
+        a = cfg.altitude
+        self.z_ref = mass_law.TakeoffSineReference(
+            hover_m=cfg.takeoff.hover_m, takeoff_s=cfg.takeoff.takeoff_s,
+            sine_start_s=max(a.sine_start_s, cfg.takeoff.takeoff_s),
+            amplitude_m=a.sine_amplitude_m, frequency_hz=a.sine_frequency_hz)
+        gains = mass_law.AltitudeGains(
+            lambda_1_s=a.lambda_1_s, kd_n_s_m=a.kd_n_s_m, gamma_kg_s2_m2=a.gamma_kg_s2_m2,
+            mass_min_kg=a.mass_min_kg, mass_max_kg=a.mass_max_kg, tilt_cos_min=a.tilt_cos_min,
+            airborne_z_m=a.airborne_z_m)
+        ig = a.identifier
+        id_gains = mass_law.IdentifierGains(
+            filter_hz=ig.filter_hz, memory_s=ig.memory_s, p0=ig.p0, settle_s=ig.settle_s,
+            valid_after_s=ig.valid_after_s, valid_rel_std=ig.valid_rel_std)
+        self.altitude = mass_law.AltitudeLaw(a.initial_mass_kg, gains, id_gains, a.estimator)
+        self._airborne_z = a.airborne_z_m
+
+        self.excitation = _excitation(cfg)
+        self.excitation_start_s = cfg.excitation.start_s if self.excitation is not None else math.inf
+        h = cfg.position_hold
+        self._hold = traj.LateralCorrectionGains(h.kp_rad_per_m, h.kd_rad_s_per_m, math.radians(h.limit_deg))
+
+        self.inertia = None
+        self.mrac = None
+        if cfg.inertia is not None:
+            c = cfg.inertia
+            mask = _rows_mask(c.rows)
+            g = c.gradient
+            ic = c.identifier
+            self.inertia = inertia_law.InertiaAdaptiveController(
+                inertia_law.TrackingGains(c.kp_n_m_per_rad, c.kd_n_m_s_per_rad),
+                inertia_law.GradientLawConfig(gamma=g.gamma, sigma_1_s=g.sigma_1_s,
+                                              dead_zone_rad_s=g.dead_zone_rad_s, gamma_f=g.gamma_f, rows=mask),
+                inertia_law.IdentifierConfig(
+                    bandwidth_rad_s=ic.bandwidth_rad_s, forgetting_time_s=ic.forgetting_time_s,
+                    initial_rel_std=ic.initial_rel_std, residual_std_n_m=ic.residual_std_n_m,
+                    warmup_s=ic.warmup_s, rows=mask, rel_std_threshold=ic.rel_std_threshold),
+                c.initial_guess_kg_m2, inertia_box_around(c.initial_guess_kg_m2, c.bounds_factor), use=c.use)
+        else:
+            m = cfg.mrac
+            self.mrac = wind_law.WindMRAC(
+                m.inertia_prior_kg_m2,
+                wind_law.WindGains(lambda_1_s=m.lambda_1_s, ref_lambda_rad_s=m.ref_lambda_rad_s,
+                                   ref_zeta=m.ref_zeta, gamma=m.gamma, w_max_n_m=m.w_max_n_m),
+                rig_mode=cfg.experiment.rig_mode)
+            self._mrac_inertia = np.asarray(m.inertia_prior_kg_m2, float)
+            self._wind_valid_after_s = m.valid_after_s
+
+        # state
+        self.steps = 0
+        self.tau_s = 0.0
+        self.airborne = False
+        self.adapting_s = 0.0          # s airborne with adaptation on
+        self.saturated_steps = 0
+        self.cmd_frac = np.zeros(4)    # the last command (fractions of max thrust)
+        self._thrust_n = np.zeros(4)
+        self._eta_d = np.zeros(3)
+        self._eta_dot_d = np.zeros(3)
+        self._eta_ddot_d = np.zeros(3)
+        self._tau_eta = np.zeros(3)
+        self._std = np.full(3, math.nan)
+        self._wind_b = np.full(3, math.nan)
+
+    # --- per step ------------------------------------------------------------------------------
+    def done(self, tau_s: float) -> bool:
+        return tau_s >= self.duration_s
+
+    def step(self, tau_s: float, dt_s: float, eta, eta_dot, z_up_m: float, vz_up_m_s: float,
+             pos_ned_m, vel_ned_m_s, motor_frac, row: np.ndarray | None = None) -> np.ndarray:
+        """One control step. ``motor_frac``: applied thrusts (fractions, ACTUATOR_OUTPUT_STATUS).
+        Returns the commanded fractions (4,) (a view, overwritten next step)."""
+        self.steps += 1
+        self.tau_s = tau_s
+        thrust = self._thrust_n
+        np.multiply(motor_frac, self._fmax, out=thrust)
+        self.airborne = airborne = z_up_m > self._airborne_z
+
+        # 1. references
+        z_ref = self.z_ref(tau_s)
+        eta_d, eta_dot_d, eta_ddot_d = self._eta_d, self._eta_dot_d, self._eta_ddot_d
+        if self.excitation is not None and tau_s >= self.excitation_start_s:
+            r = self.excitation.reference(tau_s)
+            eta_d[:] = r[0]
+            eta_dot_d[:] = r[1]
+            eta_ddot_d[:] = r[2]
+        else:
+            eta_d[:] = 0.0
+            eta_dot_d[:] = 0.0
+            eta_ddot_d[:] = 0.0
+        hold = self._hold
+        if self.rig:
+            eta_d[2] += traj.lateral_roll_correction_rad(float(pos_ned_m[1]), float(vel_ned_m_s[1]), hold)
+        else:
+            # heading frame: x_h forward, y_h right; +θ (nose up) accelerates −x_h, +φ accelerates +y_h
+            psi = float(eta[0])
+            c, s = math.cos(psi), math.sin(psi)
+            xn, yn, vxn, vyn = (float(pos_ned_m[0]), float(pos_ned_m[1]),
+                                float(vel_ned_m_s[0]), float(vel_ned_m_s[1]))
+            xh, yh = c * xn + s * yn, -s * xn + c * yn
+            vxh, vyh = c * vxn + s * vyn, -s * vxn + c * vyn
+            eta_d[2] += traj.lateral_roll_correction_rad(yh, vyh, hold)
+            eta_d[1] -= traj.lateral_roll_correction_rad(xh, vxh, hold)
+
+        # 2. thrust (eq. 12, mass from eq. 13 / the identifier)
+        u_n = float(self.altitude.update(z_ref, z_up_m, vz_up_m_s, eta, thrust, dt_s)[0])
+
+        # 3. torque
+        if self.inertia is not None:
+            adapt = airborne and tau_s >= self.excitation_start_s
+            tau_applied = inertia_law.tau_eta_from_motor_thrusts(eta, thrust, self._alloc)
+            tau_eta = self.inertia.update(eta, eta_dot, (eta_d, eta_dot_d, eta_ddot_d), tau_applied, dt_s,
+                                          adapt=adapt)
+        else:
+            adapt = airborne
+            w_prev = self.mrac.w_hat_eta_n_m
+            tau_eta = self.mrac.update(eta, eta_dot, eta_d, dt_s, self._mrac_inertia)
+            if not adapt:                      # WindMRAC has no freeze flag: undo this step's update
+                self.mrac.w_hat_eta_n_m = w_prev
+        if adapt:
+            self.adapting_s += dt_s
+        t_eta = self._tau_eta
+        t_eta[:] = tau_eta
+        if self.rig:
+            t_eta[0] = 0.0                     # ψ is held by the stand
+
+        # 4. mixer
+        mix = mixer.mix_info(t_eta, u_n, eta, self.airframe)
+        if mix.saturated:
+            self.saturated_steps += 1
+        np.multiply(mix.motor_thrust_n, 1.0 / self._fmax, out=self.cmd_frac)
+
+        if row is not None:
+            self._fill_row(row, z_ref, eta, eta_dot, z_up_m, vz_up_m_s, pos_ned_m, motor_frac)
+        return self.cmd_frac
+
+    def _fill_row(self, row, z_ref, eta, eta_dot, z_up_m, vz_up_m_s, pos_ned_m, motor_frac) -> None:
+        row[_C_ETA_D:_C_ETA_D + 3] = self._eta_d
+        row[_C_ETA:_C_ETA + 3] = eta
+        row[_C_ETA_DOT:_C_ETA_DOT + 3] = eta_dot
+        row[_C_Z_D] = z_ref[0]
+        row[_C_Z] = z_up_m
+        row[_C_VZ] = vz_up_m_s
+        row[_C_Y] = pos_ned_m[1]
+        row[_C_MOT:_C_MOT + 4] = motor_frac
+        row[_C_CMD:_C_CMD + 4] = self.cmd_frac
+        alt = self.altitude
+        row[_C_M] = alt.mass_kg
+        row[_C_MSTD] = alt.identifier.std_kg
+        row[_C_MP] = alt.mass_gradient_kg
+        if self.inertia is not None:
+            ident = self.inertia.identifier
+            row[_C_I:_C_I + 3] = ident.p_hat
+            if self.steps % _STD_EVERY_STEPS == 1 or self.steps == 1:
+                self._std[:] = ident.std_kg_m2
+            row[_C_ISTD:_C_ISTD + 3] = self._std
+            row[_C_IP:_C_IP + 3] = self.inertia.gradient.p_hat
+            row[_C_W:_C_W + 3] = math.nan
+        else:
+            row[_C_I:_C_I + 3] = math.nan
+            row[_C_ISTD:_C_ISTD + 3] = math.nan
+            row[_C_IP:_C_IP + 3] = math.nan
+            row[_C_W:_C_W + 3] = self.mrac.wind_body_n_m(eta)
+
+    # --- read-outs -----------------------------------------------------------------------------
+    def estimates(self) -> Estimates:
+        """Current estimates with validity (the excitation measure / identifier confidence)."""
+        alt = self.altitude
+        if self.inertia is not None:
+            ident = self.inertia.identifier
+            p = tuple(float(x) for x in ident.p_hat)
+            std = tuple(float(x) for x in ident.std_kg_m2)
+            v_i = tuple(bool(b) for b in ident.valid()) if self.steps else (False,) * 3
+            p_paper = tuple(float(x) for x in self.inertia.gradient.p_hat)
+        else:
+            p = std = p_paper = NAN3
+            v_i = (False, False, False)
+        if self.mrac is not None and self.steps:
+            w = tuple(float(x) for x in self.mrac.wind_body_n_m())
+            ok = self.adapting_s >= self._wind_valid_after_s
+            v_w = tuple(bool(b) and ok for b in self.mrac.valid_body)
+        else:
+            w, v_w = NAN3, (False, False, False)
+        return Estimates(inertia_kg_m2=p, inertia_std_kg_m2=std, mass_kg=float(alt.mass_kg),
+                         mass_std_kg=float(alt.identifier.std_kg), wind_torque_n_m=w,
+                         valid_inertia=v_i, valid_mass=bool(alt.identifier_valid) and self.steps > 0,
+                         valid_wind=v_w, inertia_paper_kg_m2=p_paper,
+                         mass_paper_kg=float(alt.mass_gradient_kg))
+
+    def phase(self, tau_s: float) -> str:
+        if tau_s < self.cfg.takeoff.takeoff_s:
+            return "takeoff"
+        if self.excitation is None:
+            return "hover"
+        if tau_s < self.excitation_start_s:
+            return "settle"
+        return "excitation"

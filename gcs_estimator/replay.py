@@ -1,0 +1,155 @@
+"""``gcs-estimator replay FILE.tlog --experiment NAME --out DIR``: re-run filtering + identification offline.
+
+The telemetry log (``telemetry.tlog``, written by the link during a run) holds every message received
+from the vehicle, in arrival order. Replay feeds the vehicle's messages (system 1) through a fresh
+:class:`~gcs_estimator.telemetry.TelemetryAssembler` — the same rejection rules, with dt_min_s/dt_max_s
+from the service configuration — tracks the armed flag from the vehicle's HEARTBEATs as the live link
+does, and runs the same :class:`~gcs_estimator.service.StepProcessor` (filters → flight → mixer) on
+every accepted step. Everything the laws use is in the log: attitude, rates, position and the thrusts
+the vehicle applied (ACTUATOR_OUTPUT_STATUS); the references are functions of the flight time (and
+of the logged position). So the replay recomputes the live estimates — bit for bit when the
+experiment and service configuration are the ones flown (the run's DIR/experiment.toml and
+DIR/service.toml; ``--service-config`` defaults to the service.toml beside the log).
+
+Outputs are those of a live run (estimates.json, timeseries.csv, run.log, plots, dashboard.rrd) plus a
+copy of the log as DIR/telemetry.tlog. The commands recomputed here are not sent anywhere.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from .config import ConfigError, ServiceConfig
+from .experiment_config import ExperimentConfig
+from .flight import Estimates
+from .records import Event, RowBuffer
+from .results import RunResults
+from .service import StepProcessor, estimates_extra, format_progress, open_dashboard, write_effective_configs
+from .telemetry import ACCEPTED, TelemetryAssembler
+from .tlog import iter_tlog
+
+__all__ = ["replay", "ReplaySummary", "main_replay"]
+
+_VEHICLE_SYSTEM_ID = 1
+_MSG_ID_HEARTBEAT = 0
+_ARMED = mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+@dataclass
+class ReplaySummary:
+    status: str
+    reason: str
+    estimates: Estimates
+    sim_time_s: float
+    wall_time_s: float
+    steps: int
+    messages: int
+    rejects: dict
+
+
+def replay(tlog_path, exp_cfg: ExperimentConfig, svc_cfg: ServiceConfig, out_dir, *,
+           progress: TextIO | None = sys.stdout, truth: dict | None = None) -> ReplaySummary:
+    tlog_path = Path(tlog_path)
+    if not tlog_path.is_file():
+        raise ConfigError(f"{tlog_path}: no such telemetry log")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t_wall = time.perf_counter()
+    write_effective_configs(out, exp_cfg, svc_cfg)
+    results = RunResults(out, exp_cfg.name, {"command": "replay", "tlog": str(tlog_path.resolve()),
+                                             "experiment_source": exp_cfg.source, "airframe": svc_cfg.airframe})
+    if truth:
+        results.set_truth(truth)
+
+    def event(t_s: float, kind: str, text: str) -> None:
+        ev = Event(float(t_s), kind, text)
+        for s in sinks:
+            if s is not results and not math.isfinite(ev.t_s):
+                continue                      # the dashboard's timeline needs a time
+            try:
+                s.on_event(ev)
+            except Exception:  # noqa: BLE001
+                pass
+
+    sinks: list = [results]
+    dash = open_dashboard(out, "off", exp_cfg, truth, svc_cfg.airframe.arm_length_m,
+                          lambda msg: results.on_event(Event(math.nan, "dashboard", msg)))
+    if dash is not None:
+        sinks.append(dash)
+    steps = RowBuffer(sinks)
+    proc = StepProcessor(exp_cfg, svc_cfg)
+    asm = TelemetryAssembler(svc_cfg.link.dt_min_s, svc_cfg.link.dt_max_s)
+    sample = asm.sample
+    armed = False
+    n_msgs = 0
+    status, reason = "error", "not started"
+    event(math.nan, "replay", f"replaying {tlog_path}")
+    try:
+        for _t_unix, m in iter_tlog(tlog_path):
+            if m.get_srcSystem() != _VEHICLE_SYSTEM_ID:
+                continue                      # our own commands, other systems
+            n_msgs += 1
+            if m._header.msgId == _MSG_ID_HEARTBEAT:   # not m.id: HIGHRES_IMU has a field "id"
+                armed = bool(m.base_mode & _ARMED)
+                continue
+            if asm.on_message(m) != ACCEPTED:
+                continue
+            was_started = proc.started
+            _cmd, filled = proc.on_sample(sample, armed, steps.row)
+            if filled:
+                steps.commit()
+            if proc.started and not was_started:
+                event(proc.t_start_s, "flight_started", "vehicle reports armed: flight time starts")
+            if proc.done:
+                break
+        if proc.done:
+            status, reason = "completed", f"{exp_cfg.experiment.duration_s:g} s of flight"
+        elif not proc.started:
+            status, reason = "error", "the log holds no armed flight"
+        else:
+            status, reason = "interrupted", f"the log ends at flight time {proc.tau_s:.3f} s"
+    except Exception as exc:  # noqa: BLE001 — keep the outputs, say what broke
+        status, reason = "error", f"{type(exc).__name__}: {exc}"
+    finally:
+        steps.flush()
+        est = proc.flight.estimates()
+        event(proc.t_s, status, reason)
+        results.set_estimates(est.inertia_kg_m2, est.mass_kg, est.wind_torque_n_m, est.valid_dict(),
+                              extra={**estimates_extra(proc, est), "replay_of": str(tlog_path.resolve()),
+                                     "rejected": dict(asm.counts)})
+        results.finalize(status, reason)
+        if dash is not None:
+            try:
+                dash.close()
+            except Exception:  # noqa: BLE001
+                pass
+    dst = out / "telemetry.tlog"
+    if dst.resolve() != tlog_path.resolve():
+        shutil.copyfile(tlog_path, dst)
+    wall = time.perf_counter() - t_wall
+    if progress is not None:
+        print(f"replay {exp_cfg.name}: {status}: {reason} — {proc.flight.steps} steps, {n_msgs} vehicle messages, "
+              f"{wall:.1f} s wall", file=progress)
+        print(format_progress(proc.t_s if math.isfinite(proc.t_s) else 0.0, "final", est, exp_cfg, None),
+              file=progress, flush=True)
+    return ReplaySummary(status, reason, est, proc.tau_s, wall, proc.flight.steps, n_msgs, dict(asm.counts))
+
+
+def main_replay(args) -> int:
+    from .cli import load_configs
+
+    tlog = Path(args.tlog)
+    svc_file = args.service_config
+    if svc_file is None and (tlog.parent / "service.toml").is_file():
+        svc_file = str(tlog.parent / "service.toml")     # the configuration the run flew with
+    exp, svc = load_configs(args.experiment, svc_file, args.duration_s)
+    summary = replay(tlog, exp, svc, args.out, progress=None if args.quiet else sys.stdout)
+    return 0 if summary.status == "completed" else 1

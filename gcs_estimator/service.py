@@ -1,0 +1,562 @@
+"""The ground-station service loop: telemetry → filters → flight (laws) → motor command, records → sinks.
+
+Per accepted telemetry step (the link layer, link.py / telemetry.py, has already rejected
+duplicate, out-of-order, stale, incomplete and non-finite steps, and gives dt from the message
+timestamps):
+
+    recv/parse  link.poll: datagram → MAVLink messages → one sample (NED/FRD)
+    filter      filters.StateFilters: η, η̇ (attitude KF), z_up, v_z (vertical KF)
+    laws        flight.Flight.step: references → laws → mixer → fractions, record row
+    send        SET_ACTUATOR_CONTROL_TARGET echoing the step's time_usec
+
+Each stage is timed with ``time.perf_counter`` into preallocated arrays (:class:`StageTimes`); the
+per-stage histogram is printed at the end and written to run.log. "latency" is telemetry → command:
+from the moment the step's datagram was readable to the moment its command was sent.
+
+Sequence: wait for the vehicle → arm → the flight starts at the first accepted step after the
+vehicle's HEARTBEAT reports it armed (so the experiment timeline is a function of the telemetry
+alone, and replay.py finds the same start in the log) → the experiment's duration → disarm.
+Before the flight starts every step is answered with zero thrust (lockstep keeps going).
+
+Stops:
+- completed    the experiment's duration of vehicle time has passed;
+- link_lost    nothing from the vehicle for ``link_lost_timeout_s``: no more steps (adaptation frozen),
+               one disarm attempt, outputs completed;
+- interrupted  SIGINT (Ctrl-C) / SIGTERM: the current step finishes, disarm, outputs completed;
+- error        anything else (e.g. arming refused), with the reason.
+
+Outputs (``--out DIR``): estimates.json, timeseries.csv, link.csv, run.log, meta.json and plots
+(results.RunResults), dashboard.rrd (dashboard.Dashboard, mode "off" unless asked), telemetry.tlog
+(the link's writer), and experiment.toml / service.toml (the effective configuration, for replay).
+
+A progress line with the current estimates is printed about once per second of vehicle time, and the
+estimates are published to the vehicle as NAMED_VALUE_FLOAT (NaN while not valid) at ``publish_hz``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import select
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, TextIO
+
+import numpy as np
+
+from . import telemetry as tm
+from .config import ServiceConfig
+from .experiment_config import ExperimentConfig, dump_toml, to_toml
+from .filters import StateFilters
+from .flight import Estimates, Flight
+from .link import ACCEPTED, LINK_LOST, REJECTED, CommandError, GcsLink, LinkError
+from .records import COL, LINK_COLUMNS, Event, RowBuffer
+from .results import RunResults
+
+__all__ = ["StepProcessor", "StageTimes", "Service", "RunSummary", "STAGES", "estimates_extra",
+           "format_progress", "write_effective_configs"]
+
+STAGES = ("recv_parse", "filter", "laws", "send", "latency", "wait")
+STAGE_TEXT = {"recv_parse": "recv/parse", "filter": "filter", "laws": "laws+mixer", "send": "send",
+              "latency": "telemetry→command", "wait": "wait for vehicle"}
+TIMES_CAPACITY = 1 << 18          # steps kept for the percentiles (~17 min at 250 Hz)
+HIST_EDGES_US = (0, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000, math.inf)
+NOMINAL_DT_S = 0.004              # filter design before the first dt is known (re-designed per dt)
+_T = tm.T_S
+_DT = tm.DT_S
+_RESTART = tm.RESTART
+
+
+# --- the shared per-sample pipeline (live and replay) ------------------------------------------
+class StepProcessor:
+    """Accepted sample (+ the vehicle's armed flag) → filters → flight → command. No I/O.
+
+    Used unchanged by the live service and by replay.py, so both compute bit-for-bit the same rows and
+    estimates from the same telemetry.
+    """
+
+    def __init__(self, exp_cfg: ExperimentConfig, svc_cfg: ServiceConfig) -> None:
+        self.cfg = exp_cfg
+        self.filters = StateFilters(svc_cfg.filters, NOMINAL_DT_S)
+        self.flight = Flight(exp_cfg, svc_cfg.airframe)
+        self.zero = np.zeros(4)
+        self.cmd = self.zero
+        self.started = False
+        self.t_start_s = math.nan      # vehicle time of the flight's first step
+        self.tau_s = 0.0               # flight time of the last step
+        self.t_s = math.nan            # vehicle time of the last sample
+        self.done = False
+
+    def on_sample(self, sample: np.ndarray, armed: bool, row: np.ndarray | None) -> tuple[np.ndarray, bool]:
+        """Returns (command fractions, row_filled). Call for every ACCEPTED sample, in order.
+        ``armed``: the vehicle's last HEARTBEAT (in stream order) said armed."""
+        self.filters.update(sample)
+        return self.on_sample_filtered(sample, armed, row)
+
+    def on_sample_filtered(self, sample: np.ndarray, armed: bool, row: np.ndarray | None) -> tuple[np.ndarray, bool]:
+        """:meth:`on_sample` after ``self.filters.update(sample)`` (the service times the two apart)."""
+        t = float(sample[_T])
+        self.t_s = t
+        if not self.started:
+            if not armed:
+                return self.zero, False
+            self.started = True
+            self.t_start_s = t
+        if sample[_RESTART] != 0.0:       # a new time chain: dt unknown, the filters re-initialised
+            return self.cmd, False
+        tau = t - self.t_start_s
+        self.tau_s = tau
+        if self.flight.done(tau):
+            self.done = True
+            return self.cmd, False
+        f = self.filters
+        vz = f.vertical_state
+        self.cmd = self.flight.step(tau, float(sample[_DT]), f.eta_rad, f.eta_dot_rad_s, float(vz[0]), float(vz[1]),
+                                    sample[tm.POS_NED_M], sample[tm.VEL_NED_M_S], sample[tm.MOTOR_FRAC], row)
+        if row is not None:
+            row[COL["t_s"]] = t
+        return self.cmd, row is not None
+
+
+# --- timing --------------------------------------------------------------------------------------
+class StageTimes:
+    """Per-stage durations (s) in preallocated ring arrays; percentiles and a histogram at the end."""
+
+    def __init__(self, capacity: int = TIMES_CAPACITY) -> None:
+        self.capacity = capacity
+        self.buf = np.zeros((len(STAGES), capacity))
+        self.rows = [self.buf[i] for i in range(len(STAGES))]
+        self.n = 0
+        self.max_s = np.zeros(len(STAGES))
+
+    def window(self, i_stage: int, last: int) -> np.ndarray:
+        """The last ``last`` durations of a stage (chronological order not kept across the wrap)."""
+        n = min(self.n, self.capacity, last)
+        if n <= 0:
+            return np.empty(0)
+        end = self.n % self.capacity
+        r = self.rows[i_stage]
+        if end >= n:
+            return r[end - n:end]
+        return np.concatenate([r[self.capacity - (n - end):], r[:end]])
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        n = min(self.n, self.capacity)
+        out = {}
+        for i, name in enumerate(STAGES):
+            d = self.rows[i][:n]
+            if n == 0:
+                out[name] = {"n": 0}
+                continue
+            us = d * 1e6
+            hist, _ = np.histogram(us, bins=np.array(HIST_EDGES_US[:-1] + (1e12,)))
+            out[name] = {"n": int(n), "mean_us": float(us.mean()), "p50_us": float(np.percentile(us, 50)),
+                         "p90_us": float(np.percentile(us, 90)), "p99_us": float(np.percentile(us, 99)),
+                         "max_us": float(us.max()), "hist": [int(h) for h in hist]}
+        return out
+
+    @staticmethod
+    def format(summary: dict) -> list[str]:
+        edges = HIST_EDGES_US
+        labels = [f"<{int(edges[i + 1])}" if math.isfinite(edges[i + 1]) else f">={int(edges[i])}"
+                  for i in range(len(edges) - 1)]
+        lines = [f"{'stage (µs)':<20s}{'mean':>8s}{'p50':>8s}{'p90':>8s}{'p99':>8s}{'max':>9s}   histogram "
+                 + " ".join(labels)]
+        for name in STAGES:
+            s = summary.get(name, {})
+            if not s.get("n"):
+                continue
+            lines.append(f"{STAGE_TEXT[name]:<20s}{s['mean_us']:8.1f}{s['p50_us']:8.1f}{s['p90_us']:8.1f}"
+                         f"{s['p99_us']:8.1f}{s['max_us']:9.0f}   " + " ".join(str(h) for h in s["hist"]))
+        return lines
+
+
+# --- helpers -------------------------------------------------------------------------------------
+def _fmt(x: float, ok: bool, spec: str) -> str:
+    if not math.isfinite(x):
+        return "—"
+    return format(x, spec) + ("" if ok else "?")
+
+
+def format_progress(t_s: float, phase: str, est: Estimates, cfg: ExperimentConfig, rtf: float | None) -> str:
+    """One progress line: vehicle time, phase, the estimates (``?`` = not valid yet)."""
+    parts = [f"t={t_s:7.1f} s", f"{phase:<10s}"]
+    if cfg.inertia is not None:
+        i, v = est.inertia_kg_m2, est.valid_inertia
+        parts.append("I=[" + ", ".join(_fmt(i[k], v[k], ".5f") for k in range(3)) + "] kg·m²")
+    parts.append(f"m={_fmt(est.mass_kg, est.valid_mass, '.4f')} kg")
+    if cfg.mrac is not None:
+        w, v = est.wind_torque_n_m, est.valid_wind
+        parts.append("wind=[" + ", ".join(_fmt(w[k], v[k], "+.4f") for k in range(3)) + "] N·m")
+    if rtf is not None and math.isfinite(rtf):
+        parts.append(f"{rtf:5.1f}× real time")
+    return "  ".join(parts)
+
+
+def estimates_extra(proc: StepProcessor, est: Estimates) -> dict:
+    """Extra estimates.json keys beside the contract's."""
+    return {"paper_law": {"inertia_kg_m2": list(est.inertia_paper_kg_m2), "mass_kg": est.mass_paper_kg},
+            "t_flight_s": proc.tau_s if proc.started else None,
+            "t_start_s": proc.t_start_s if proc.started else None}
+
+
+def write_effective_configs(out_dir: Path, exp_cfg: ExperimentConfig, svc_cfg: ServiceConfig) -> None:
+    """experiment.toml and service.toml as flown (replay.py reads them by default)."""
+    (out_dir / "experiment.toml").write_text(
+        f"# effective experiment configuration of this run (from {exp_cfg.source})\n" + to_toml(exp_cfg),
+        encoding="utf-8")
+    (out_dir / "service.toml").write_text("# effective service configuration of this run\n"
+                                          + dump_toml(dataclasses.asdict(svc_cfg)), encoding="utf-8")
+
+
+def open_dashboard(out_dir: Path, mode: str, exp_cfg: ExperimentConfig, truth: dict | None,
+                   arm_length_m: float, on_error: Callable[[str], None]):
+    """The Dashboard sink, or None (the failure is reported) when Rerun is not available."""
+    try:
+        from .dashboard import Dashboard
+        return Dashboard(out_dir, mode=mode, experiment_name=exp_cfg.name, rig_mode=exp_cfg.experiment.rig_mode,
+                         truth=dashboard_truth(truth), arm_length_m=arm_length_m)
+    except Exception as exc:  # noqa: BLE001 — the dashboard is optional; the results are not
+        on_error(f"dashboard not available: {type(exc).__name__}: {exc}")
+        return None
+
+
+def dashboard_truth(truth: dict | None) -> dict | None:
+    """results/plots truth dict → the Dashboard's {"ixx": .., "mass": .., "wind_x": ..} (final values)."""
+    if not truth:
+        return None
+    out = {}
+    i = truth.get("inertia_kg_m2")
+    if i is not None:
+        out.update(ixx=i[0], iyy=i[1], izz=i[2])
+    m = truth.get("mass_kg")
+    if m is not None:
+        out["mass"] = float(m) if np.ndim(m) == 0 else float(sorted(m)[0][1])
+    w = truth.get("wind_torque_n_m")
+    if w is not None:
+        out.update(wind_x=w[0], wind_y=w[1], wind_z=w[2])
+    return out
+
+
+@dataclass
+class RunSummary:
+    status: str
+    reason: str
+    estimates: Estimates | None
+    sim_time_s: float                  # flight time flown (vehicle time)
+    wall_time_s: float                 # wall time of the flight (first flight step → end)
+    steps: int
+    timing: dict = field(default_factory=dict)
+    out_dir: Path | None = None
+    link_counts: dict = field(default_factory=dict)
+    rejects: dict = field(default_factory=dict)
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else math.nan
+
+
+# --- the live service ------------------------------------------------------------------------------
+class _LinkAdapter:
+    """What the loop needs from GcsLink beyond its public API (thin adapter, see the report to the lead):
+    the socket's file descriptor, to time "wait" apart from "recv/parse", and whether parsed messages
+    are already queued (then there is nothing to wait for)."""
+
+    def __init__(self, link: GcsLink) -> None:
+        self._link = link
+        self._poller = select.poll()
+        self._poller.register(link._sock.fileno(), select.POLLIN)   # noqa: SLF001
+        self._pending = link._pending                                 # noqa: SLF001
+
+    def wait_readable(self, timeout_s: float) -> None:
+        if not self._pending:
+            self._poller.poll(max(0, int(timeout_s * 1000.0)))
+
+
+class Service:
+    """One run against whatever vehicle answers at ``svc_cfg.link.connect``."""
+
+    def __init__(self, exp_cfg: ExperimentConfig, svc_cfg: ServiceConfig, out_dir, *, dashboard: str = "off",
+                 truth: dict | None = None, progress: TextIO | None = sys.stdout, meta: dict | None = None,
+                 connect_timeout_s: float = 30.0, install_signal_handlers: bool = True) -> None:
+        self.exp_cfg = exp_cfg
+        self.svc_cfg = svc_cfg
+        self.out_dir = Path(out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.dashboard_mode = dashboard
+        self.truth = truth
+        self.progress = progress
+        self.meta = dict(meta or {})
+        self.connect_timeout_s = connect_timeout_s
+        self.install_signal_handlers = install_signal_handlers
+        self.stop_requested: str | None = None
+        # bind now, so a caller can start the vehicle after construction (udpin:HOST:0 picks a free port)
+        self.link = GcsLink(svc_cfg.link, tlog_path=self.out_dir / "telemetry.tlog")
+
+    @property
+    def local_address(self) -> tuple[str, int]:
+        return self.link.local_address
+
+    def request_stop(self, reason: str = "interrupted") -> None:
+        """Ask the loop to stop after the current step (thread- and signal-safe)."""
+        self.stop_requested = reason
+
+    def _say(self, text: str) -> None:
+        if self.progress is not None:
+            print(text, file=self.progress, flush=True)
+
+    # ------------------------------------------------------------------------------------------
+    def run(self) -> RunSummary:
+        old_handlers = {}
+        if self.install_signal_handlers and threading.current_thread() is threading.main_thread():
+            def handler(signum, _frame):
+                self.request_stop(f"interrupted by {signal.Signals(signum).name}")
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old_handlers[sig] = signal.signal(sig, handler)
+        try:
+            return self._run()
+        finally:
+            for sig, h in old_handlers.items():
+                signal.signal(sig, h)
+
+    def _run(self) -> RunSummary:
+        cfg, svc = self.exp_cfg, self.svc_cfg
+        out = self.out_dir
+        write_effective_configs(out, cfg, svc)
+        meta = {"experiment_source": cfg.source, "connect": svc.link.connect, "airframe": svc.airframe,
+                "rig_mode": cfg.experiment.rig_mode, "duration_s": cfg.experiment.duration_s, **self.meta}
+        results = RunResults(out, cfg.name, meta)
+        if self.truth:
+            results.set_truth(self.truth)
+        events: list = [results]
+
+        def event(t_s: float, kind: str, text: str) -> None:
+            ev = Event(float(t_s), kind, text)
+            for s in events:
+                if s is not results and not math.isfinite(ev.t_s):
+                    continue                  # the dashboard's timeline needs a time
+                try:
+                    s.on_event(ev)
+                except Exception:  # noqa: BLE001 — a sink's failure must not stop the flight
+                    pass
+
+        dash = open_dashboard(out, self.dashboard_mode, cfg, self.truth, svc.airframe.arm_length_m,
+                              lambda msg: event(math.nan, "dashboard", msg))
+        sinks = [results] + ([dash] if dash is not None else [])
+        if dash is not None:
+            events.append(dash)
+            if dash.url:
+                self._say(f"dashboard: {dash.url}")
+        steps = RowBuffer(sinks)
+        links = RowBuffer(sinks, n_cols=len(LINK_COLUMNS), capacity=16, link=True)
+
+        link = self.link
+        proc = StepProcessor(cfg, svc)
+        times = StageTimes()
+        status, reason = "error", "not started"
+        wall_start = wall_end = time.perf_counter()
+        self._say(f"{cfg.name}: {cfg.experiment.description}; listening on {svc.link.connect} "
+                  f"(bound {link.local_address[0]}:{link.local_address[1]}), output in {out}")
+        try:
+            status, reason, wall_start, wall_end = self._loop(link, proc, times, steps, links, results, event)
+        except Exception as exc:  # noqa: BLE001 — keep the outputs, say what broke
+            status, reason = "error", f"{type(exc).__name__}: {exc}"
+            wall_end = time.perf_counter()
+        finally:
+            t_last = proc.t_s
+            event(t_last, status if status != "completed" else "completed", reason or status)
+            try:
+                steps.flush()
+                links.flush()
+            except Exception as exc:  # noqa: BLE001
+                event(t_last, "error", f"flushing records failed: {exc}")
+            # disarm (one attempt) and close the socket and the tlog
+            disarm_note = "disarm attempted"
+            try:
+                if link.vehicle_address is not None:
+                    link.disarm(retries=0)
+                    disarm_note = "disarmed"
+            except (LinkError, OSError) as exc:
+                disarm_note = f"disarm attempted, no confirmation ({exc})"
+            link.close(disarm=False)
+            event(t_last, "disarmed", disarm_note)
+            est = proc.flight.estimates()
+            summary = times.summary()
+            for line in StageTimes.format(summary):
+                event(t_last, "timing", line)
+            counts = {**link.counts, "rejected": {k: v for k, v in link.assembler.counts.items()}}
+            extra = {**estimates_extra(proc, est), "status_detail": disarm_note,
+                     "timing_us": {k: {kk: vv for kk, vv in v.items() if kk != "hist"} for k, v in summary.items()},
+                     "link": counts, "wall_time_s": wall_end - wall_start}
+            results.set_estimates(est.inertia_kg_m2, est.mass_kg, est.wind_torque_n_m, est.valid_dict(), extra=extra)
+            results.finalize(status, reason)
+            if dash is not None:
+                try:
+                    dash.close()
+                except Exception:  # noqa: BLE001
+                    pass
+        run = RunSummary(status, reason, est, proc.tau_s if proc.started else 0.0, wall_end - wall_start,
+                         proc.flight.steps, summary, out, dict(link.counts), dict(link.assembler.counts))
+        self._say(f"{cfg.name}: {status}{(': ' + reason) if reason and reason != status else ''} — "
+                  f"{run.sim_time_s:.1f} s vehicle time in {run.wall_time_s:.1f} s wall "
+                  f"({run.real_time_factor:.1f}× real time), {run.steps} steps")
+        self._say(format_progress(proc.t_s if math.isfinite(proc.t_s) else 0.0, "final", est, cfg, None))
+        for line in StageTimes.format(summary):
+            self._say("  " + line)
+        return run
+
+    def _loop(self, link: GcsLink, proc: StepProcessor, times: StageTimes, steps: RowBuffer, links: RowBuffer,
+              results: RunResults, event) -> tuple[str, str, float, float]:
+        cfg = self.exp_cfg
+        pc = time.perf_counter
+        adapter = _LinkAdapter(link)
+        wall_start = pc()
+
+        # 1. wait for the vehicle's first step
+        deadline = time.monotonic() + self.connect_timeout_s
+        while True:
+            if self.stop_requested:
+                return "interrupted", self.stop_requested, wall_start, pc()
+            ev = link.poll(0.1)
+            if ev == ACCEPTED:
+                break
+            if time.monotonic() > deadline:
+                return "error", f"no telemetry from a vehicle within {self.connect_timeout_s:g} s", wall_start, pc()
+        event(float(link.sample[_T]), "connected", link.status_reason)
+        # 2. arm
+        try:
+            link.arm()
+        except CommandError as exc:
+            return "error", f"arming failed: {exc}", wall_start, pc()
+        event(float(link.sample[_T]), "armed", "arm command accepted")
+        # The step that arrived first is still waiting for its answer: it goes through the same path as
+        # every other step (zero thrust unless the vehicle already reported armed before it).
+        first = True
+
+        # 3. the flight
+        rows = times.rows
+        r_recv, r_filt, r_laws, r_send, r_lat, r_wait = rows
+        cap = times.capacity
+        flight = proc.flight
+        sample = link.sample
+        pub_period = 1.0 / self.svc_cfg.link.publish_hz
+        next_pub = next_sync = time.monotonic()
+        next_progress_t = math.nan
+        prev_counts = (link.counts["rx_messages"], pc())
+        window = max(1, int(round(1.0 / NOMINAL_DT_S)))
+        last_phase = ""
+        valid_seen = {"inertia": (False,) * 3, "mass": False, "wind": (False,) * 3}
+        t_started_wall = None
+        while True:
+            if self.stop_requested:
+                return "interrupted", self.stop_requested, t_started_wall or wall_start, pc()
+            t0 = pc()
+            if first:
+                first = False
+                t_ready = t1 = t0
+                ev = ACCEPTED
+            else:
+                adapter.wait_readable(0.1)
+                t_ready = pc()
+                ev = link.poll(0.05)
+                t1 = pc()
+            if ev == ACCEPTED:
+                was_started = proc.started
+                armed = bool(link.vehicle_armed)
+                cmd, filled = self._timed_step(proc, sample, armed, steps.row, times)
+                t3 = pc()
+                link.send_motor_fractions(cmd)
+                t4 = pc()
+                i = times.n % cap
+                r_wait[i] = t_ready - t0
+                r_recv[i] = t1 - t_ready
+                r_send[i] = t4 - t3
+                r_lat[i] = t4 - t_ready
+                times.n += 1
+                if filled:
+                    steps.commit()
+                if proc.started and not was_started:
+                    t_started_wall = pc()
+                    next_progress_t = proc.t_start_s
+                    event(proc.t_start_s, "flight_started", "vehicle reports armed: flight time starts")
+                if proc.done:
+                    return "completed", f"{cfg.experiment.duration_s:g} s of flight", t_started_wall or wall_start, pc()
+                if proc.started and proc.t_s >= next_progress_t:
+                    next_progress_t += 1.0
+                    est = flight.estimates()
+                    wall = pc() - (t_started_wall or wall_start)
+                    phase = flight.phase(proc.tau_s)
+                    if phase != last_phase:
+                        event(proc.t_s, phase, f"phase {phase} at flight time {proc.tau_s:.3f} s")
+                        last_phase = phase
+                    self._note_validity(est, valid_seen, proc.t_s, event)
+                    self._say(format_progress(proc.t_s, phase, est, cfg, proc.tau_s / wall if wall > 0 else None))
+                    # link row: rate, rejects, latency percentiles over the last ~second of steps
+                    n_rx, w_prev = link.counts["rx_messages"], prev_counts[1]
+                    now = pc()
+                    lr = links.row
+                    lr[0] = proc.t_s
+                    lr[1] = (n_rx - prev_counts[0]) / max(now - w_prev, 1e-9)
+                    lr[2] = sum(v for k, v in link.assembler.counts.items() if k != "accepted")
+                    lat = times.window(STAGES.index("latency"), window) * 1e3
+                    loop = (times.window(STAGES.index("latency"), window)
+                            + times.window(STAGES.index("wait"), window)) * 1e3
+                    if lat.size:
+                        lr[3], lr[4] = np.percentile(lat, 50), np.percentile(lat, 99)
+                        lr[5] = np.percentile(loop, 99)
+                    links.commit()
+                    prev_counts = (n_rx, now)
+            elif ev == REJECTED:
+                if link.vehicle_address is not None:
+                    link.send_motor_fractions(proc.cmd)       # keep lockstep going with the last command
+            elif ev == LINK_LOST:
+                return "link_lost", link.status_reason, t_started_wall or wall_start, pc()
+            # wall-clock ticks: results sync, estimates publishing
+            now_m = time.monotonic()
+            if now_m >= next_pub and proc.started:
+                next_pub = now_m + pub_period
+                est = flight.estimates()
+                try:
+                    link.publish_estimates(est.named_values())
+                except (LinkError, OSError):
+                    pass
+                if now_m >= next_sync:
+                    next_sync = now_m + 1.0
+                    steps.flush()
+                    results.set_estimates(est.inertia_kg_m2, est.mass_kg, est.wind_torque_n_m, est.valid_dict(),
+                                          extra=estimates_extra(proc, est))
+
+    @staticmethod
+    def _timed_step(proc: StepProcessor, sample, armed: bool, row, times: StageTimes):
+        """StepProcessor.on_sample with the filter and law stages timed apart."""
+        pc = time.perf_counter
+        i = times.n % times.capacity
+        t1 = pc()
+        # same as StepProcessor.on_sample, split for timing (keep the two in sync)
+        proc.filters.update(sample)
+        t2 = pc()
+        times.rows[1][i] = t2 - t1
+        cmd, filled = proc.on_sample_filtered(sample, armed, row)
+        times.rows[2][i] = pc() - t2
+        return cmd, filled
+
+    @staticmethod
+    def _note_validity(est: Estimates, seen: dict, t_s: float, event) -> None:
+        names = ("Ixx", "Iyy", "Izz")
+        for k in range(3):
+            if est.valid_inertia[k] and not seen["inertia"][k]:
+                event(t_s, "estimate_valid", f"{names[k]} = {est.inertia_kg_m2[k]:.6g} kg m^2 "
+                                             f"(std {est.inertia_std_kg_m2[k]:.2g})")
+        if est.valid_mass and not seen["mass"]:
+            event(t_s, "estimate_valid", f"mass = {est.mass_kg:.6g} kg (std {est.mass_std_kg:.2g})")
+        axes = "xyz"
+        for k in range(3):
+            if est.valid_wind[k] and not seen["wind"][k]:
+                event(t_s, "estimate_valid", f"wind torque {axes[k]} = {est.wind_torque_n_m[k]:+.5f} N m")
+        seen["inertia"] = tuple(a or b for a, b in zip(est.valid_inertia, seen["inertia"]))
+        seen["mass"] = seen["mass"] or est.valid_mass
+        seen["wind"] = tuple(a or b for a, b in zip(est.valid_wind, seen["wind"]))

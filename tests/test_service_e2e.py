@@ -1,0 +1,215 @@
+"""End-to-end: the ground-station service against `sim-vehicle` over UDP on loopback, in lockstep.
+
+Each test starts the vehicle as a subprocess (tests/netutil.py) and runs the service in-process
+(gcs_estimator.service.Service) on the port the service bound. The experiments are the shipped
+configs/experiments/*.toml with a shortened timeline (excitation from 6 s instead of 20 s, a mass step
+at 16 s instead of 200 s): the identifiers converge within a few seconds of excitation, and the shipped
+durations would cost minutes per test.
+
+GIVEN the default vehicle (and configs/vehicles/heavy.toml: heavier, Ixx != Iyy, slower motors) and the
+service knowing only the airframe geometry, WHEN the experiment runs, THEN the estimates.json values
+are within the identification-core tolerances of the truth and flagged valid. Tolerances (why):
+  Iyy / Ixx 2 %  — a single-axis eq. (22) sine; the lag-aware RLS is unbiased, noise gives ~0.1 %;
+  rig / free all three 5 % — Izz is seen only through sin²φ (rig) or the yaw sine: weaker excitation;
+  mass 2 % before and after the step — 2 s identifier memory, 10 s after the step to re-converge;
+  wind 5 % per actuated axis — MRAC without persistent excitation, ~10 s of hover.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs_estimator.experiment import prepare, read_truth
+from gcs_estimator.experiment_config import load_experiment_config, to_toml, with_overrides
+from gcs_estimator.results import load_timeseries
+from gcs_estimator.service import Service
+from netutil import REPO_ROOT, start_sim_vehicle, stop_process, wait_for
+
+DEFAULT = REPO_ROOT / "configs" / "vehicle.toml"
+HEAVY = REPO_ROOT / "configs" / "vehicles" / "heavy.toml"
+
+# shortened timelines (vehicle seconds): excitation/altitude sine from 6 s, step at 16 s
+SHORT = {
+    "pitch_inertia": {"excitation.start_s": 6.0, "experiment.duration_s": 12.0},
+    "roll_inertia": {"excitation.start_s": 6.0, "experiment.duration_s": 12.0},
+    "rig_inertia": {"excitation.start_s": 6.0, "experiment.duration_s": 16.0},
+    "free_inertia": {"excitation.start_s": 6.0, "experiment.duration_s": 16.0},
+    "mass_step": {"altitude.sine_start_s": 6.0, "experiment.duration_s": 26.0},
+    "free_mass": {"altitude.sine_start_s": 6.0, "experiment.duration_s": 26.0},
+    "wind": {"experiment.duration_s": 20.0},
+}
+MASS_STEP_T_S = 16.0
+
+
+def short_experiment(tmp_path: Path, name: str, extra: dict | None = None) -> Path:
+    """configs/experiments/NAME.toml with the shortened timeline, written to tmp_path."""
+    cfg = with_overrides(load_experiment_config(name), {**SHORT[name], **(extra or {})})
+    p = tmp_path / f"{name}.toml"
+    p.write_text(to_toml(cfg))
+    return p
+
+
+def mass_step_scenario(tmp_path: Path) -> Path:
+    p = tmp_path / "mass_step_short.toml"
+    p.write_text(f"[[events]]\nt_s = {MASS_STEP_T_S}\nadd_mass_kg = 0.1\n[wind]\ntorque_n_m = [0.0, 0.0, 0.0]\n")
+    return p
+
+
+def fly(tmp_path: Path, experiment_file: Path, vehicle: Path = DEFAULT, scenario: Path | None = None,
+        seed: int | None = None, on_start=None, connect_timeout_s: float = 20.0):
+    """Service (in-process) + sim-vehicle (subprocess, lockstep) on a free loopback port.
+    Returns (RunSummary, out_dir, truth dict, vehicle exit code)."""
+    out = tmp_path / "out"
+    exp, svc, veh_path, scen = prepare(experiment_file, vehicle, scenario, None, None, out)
+    if scenario is None and scen is not None:
+        scenario = scen
+    service = Service(exp, svc, out, progress=None, connect_timeout_s=connect_timeout_s)
+    port = service.local_address[1]
+    extra = ("--seed", str(seed)) if seed is not None else ()
+    sim = start_sim_vehicle(veh_path, scenario, port=port, lockstep=True, log_dir=out / "vehicle", extra_args=extra)
+    try:
+        assert wait_for(lambda: (out / "vehicle" / "truth.json").exists(), 15.0), "vehicle wrote no truth.json"
+        truth = read_truth(out / "vehicle" / "truth.json")
+        service.truth = {k: v for k, v in truth.items() if k != "rig_mode"}
+        if on_start is not None:
+            on_start(service, sim)
+        summary = service.run()
+    finally:
+        if service.link.status.value != "closed":
+            service.link.close(disarm=False)
+        code = stop_process(sim)
+    return summary, out, truth, code
+
+
+def estimates(out: Path) -> dict:
+    return json.loads((out / "estimates.json").read_text())
+
+
+def rel_err(est: float, truth: float) -> float:
+    return abs(est - truth) / abs(truth)
+
+
+VEHICLES = [pytest.param(DEFAULT, id="default"), pytest.param(HEAVY, id="heavy")]
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("vehicle", VEHICLES)
+@pytest.mark.parametrize("name, axis", [("pitch_inertia", 1), ("roll_inertia", 0)])
+def test_single_axis_inertia_converges(tmp_path, vehicle, name, axis):
+    summary, out, truth, _ = fly(tmp_path, short_experiment(tmp_path, name), vehicle)
+    assert summary.status == "completed", summary.reason
+    e = estimates(out)
+    assert e["status"] == "completed"
+    true_i = truth["inertia_kg_m2"][axis]
+    assert e["valid"]["inertia_kg_m2"][axis] is True
+    assert rel_err(e["inertia_kg_m2"][axis], true_i) < 0.02
+    # the unexcited axes are not claimed (the excitation measure: pitch-only motion reveals Iyy only)
+    others = [k for k in (0, 2) if k != axis] if axis == 1 else [1, 2]
+    assert not any(e["valid"]["inertia_kg_m2"][k] for k in others)
+    # every output of a run is there
+    for f in ("timeseries.csv", "link.csv", "run.log", "telemetry.tlog", "dashboard.rrd", "inertia_estimates.png",
+              "experiment.toml", "service.toml"):
+        assert (out / f).is_file(), f
+    assert "timing" in (out / "run.log").read_text()
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_rig_inertia_all_three(tmp_path, vehicle):
+    summary, out, truth, _ = fly(tmp_path, short_experiment(tmp_path, "rig_inertia"), vehicle)
+    assert summary.status == "completed", summary.reason
+    e = estimates(out)
+    assert e["valid"]["inertia_kg_m2"] == [True, True, True]
+    for k in range(3):
+        assert rel_err(e["inertia_kg_m2"][k], truth["inertia_kg_m2"][k]) < 0.05, k
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_free_flight_inertia_all_three(tmp_path, vehicle):
+    """The airframe flown free (the vehicle file's rig mode is replaced), yaw excited too."""
+    summary, out, truth, _ = fly(tmp_path, short_experiment(tmp_path, "free_inertia"), vehicle)
+    assert summary.status == "completed", summary.reason
+    assert truth["rig_mode"] == "free"
+    e = estimates(out)
+    assert e["valid"]["inertia_kg_m2"] == [True, True, True]
+    for k in range(3):
+        assert rel_err(e["inertia_kg_m2"][k], truth["inertia_kg_m2"][k]) < 0.05, k
+
+
+def _check_mass_step(out: Path, truth: dict) -> None:
+    e = estimates(out)
+    ts = load_timeseries(out / "timeseries.csv")
+    before = float(ts["mass_kg"][np.searchsorted(ts["t_s"], MASS_STEP_T_S) - 1])
+    m0 = truth["mass_kg"][0][1]
+    m1 = truth["mass_kg"][-1][1]
+    assert rel_err(before, m0) < 0.02, before
+    assert e["valid"]["mass_kg"] is True
+    assert rel_err(e["mass_kg"], m1) < 0.02, e["mass_kg"]
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_mass_step_tracked(tmp_path, vehicle):
+    summary, out, truth, _ = fly(tmp_path, short_experiment(tmp_path, "mass_step"), vehicle,
+                                 mass_step_scenario(tmp_path))
+    assert summary.status == "completed", summary.reason
+    _check_mass_step(out, truth)
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_free_flight_mass_step_tracked(tmp_path, vehicle):
+    summary, out, truth, _ = fly(tmp_path, short_experiment(tmp_path, "free_mass"), vehicle,
+                                 mass_step_scenario(tmp_path))
+    assert summary.status == "completed", summary.reason
+    _check_mass_step(out, truth)
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_wind_torque_converges(tmp_path, vehicle):
+    summary, out, truth, _ = fly(tmp_path, short_experiment(tmp_path, "wind"), vehicle)   # scenarios/wind.toml
+    assert summary.status == "completed", summary.reason
+    e = estimates(out)
+    w_true = truth["wind_torque_n_m"]
+    assert e["valid"]["wind_torque_n_m"] == [True, True, False]     # the rig holds yaw: z not observable
+    for k in range(2):
+        assert rel_err(e["wind_torque_n_m"][k], w_true[k]) < 0.05, k
+
+
+@pytest.mark.timeout(60)
+def test_vehicle_that_stops_answering_gives_link_lost(tmp_path):
+    """GIVEN a flight in progress, WHEN the vehicle process is killed, THEN the service stops by itself within
+    link_lost_timeout_s (+ margin) with status link_lost and complete outputs."""
+    killed = {}
+
+    def kill_later(service, sim):
+        import threading
+
+        def killer():
+            wait_for(lambda: (service.out_dir / "timeseries.csv").exists()
+                     and (service.out_dir / "timeseries.csv").stat().st_size > 50_000, 20.0)
+            killed["t"] = time.monotonic()
+            os.kill(sim.pid, signal.SIGKILL)
+        threading.Thread(target=killer, daemon=True).start()
+
+    summary, out, _, code = fly(tmp_path, short_experiment(tmp_path, "pitch_inertia",
+                                                           {"experiment.duration_s": 60.0}), on_start=kill_later)
+    t_end = time.monotonic()
+    assert code == -signal.SIGKILL
+    assert summary.status == "link_lost", summary.reason
+    lost_timeout = 1.5   # configs/service.toml [link] link_lost_timeout_s
+    assert t_end - killed["t"] < lost_timeout + 4.0     # + one disarm attempt (0.5 s) + finalize/plots
+    e = estimates(out)
+    assert e["status"] == "link_lost"
+    assert "no message from the vehicle" in e["reason"]
+    assert math.isfinite(e["mass_kg"])
+    assert "link_lost" in (out / "run.log").read_text()
