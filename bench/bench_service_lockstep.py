@@ -7,13 +7,21 @@ laws+mixer, send, telemetry→command latency, waiting for the vehicle). In lock
 service alternate, so the factor is bounded by 1 / (vehicle step + service step + 2 UDP hops); the
 bare ping-pong floor of bench/bench_link_pingpong.py (if present) is printed beside it.
 
-Targets (issue 4, later): ≥ 5× real time at 500 Hz in lockstep; p99 telemetry→command < 1 ms.
+Then (``--realtime-s``, default 30 s of flight; 0 skips it) the same experiment with the vehicle in real
+time at 500 Hz (``sim-vehicle --realtime``): the telemetry→command latency p50/p99 the service achieves
+when the steps arrive on the vehicle's clock. The summary gives each lockstep run's µs per step against
+the bare ping-pong floor (bench/bench_link_pingpong.py, "bare pymavlink", measured in the same run).
+
+Targets (issue 4): ≥ 5× real time at 500 Hz in lockstep; p99 telemetry→command < 1 ms in real time at
+500 Hz.
 
     .venv/bin/python bench/bench_service_lockstep.py [--experiment NAME] [--duration-s S] [--rates 250 500]
+                                                     [--realtime-s S]
 """
 from __future__ import annotations
 
 import argparse
+import re
 import subprocess
 import sys
 import tempfile
@@ -27,16 +35,19 @@ from gcs_estimator.experiment import run_experiment  # noqa: E402
 from gcs_estimator.service import StageTimes  # noqa: E402
 
 
-def pingpong_floor() -> list[str]:
+def pingpong_floor() -> tuple[list[str], float]:
+    """(the ping-pong bench's output lines, bare pymavlink µs per step or NaN)."""
     script = ROOT / "bench" / "bench_link_pingpong.py"
     if not script.exists():
-        return ["(bench/bench_link_pingpong.py not present: no ping-pong floor)"]
+        return ["(bench/bench_link_pingpong.py not present: no ping-pong floor)"], float("nan")
     try:
         r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=ROOT)
     except subprocess.TimeoutExpired:
-        return ["bench_link_pingpong.py: timed out"]
+        return ["bench_link_pingpong.py: timed out"], float("nan")
     lines = (r.stdout.strip() or r.stderr.strip()).splitlines()
-    return [f"bench_link_pingpong.py (exit {r.returncode}):"] + ["  " + ln for ln in lines[-12:]]
+    m = re.search(r"bare pymavlink\s+\d+ steps/s.*?(\d+) µs/step", r.stdout)
+    floor = float(m.group(1)) if m else float("nan")
+    return [f"bench_link_pingpong.py (exit {r.returncode}):"] + ["  " + ln for ln in lines[-12:]], floor
 
 
 def main() -> int:
@@ -44,6 +55,8 @@ def main() -> int:
     ap.add_argument("--experiment", default="pitch_inertia")
     ap.add_argument("--duration-s", type=float, default=None, help="default: the experiment's own duration")
     ap.add_argument("--rates", type=float, nargs="+", default=[250.0, 500.0])
+    ap.add_argument("--realtime-s", type=float, default=30.0,
+                    help="flight seconds of the real-time 500 Hz latency run (0: skip)")
     args = ap.parse_args()
 
     rows = []
@@ -64,13 +77,33 @@ def main() -> int:
                 print("  " + line)
             for r in res.rows:
                 print(f"  {r.quantity}: estimate {r.estimate:.6g}, truth {r.truth:.6g}, error {r.error_pct:+.2f} %")
-    print("\nsummary")
-    print(f"{'rate Hz':>8s} {'sim s':>7s} {'wall s':>7s} {'× real':>7s} {'lat p50 µs':>11s} {'lat p99 µs':>11s}")
+        rt = None
+        if args.realtime_s > 0:
+            res = run_experiment(args.experiment, Path(tmp) / "realtime", duration_s=args.realtime_s, progress=None,
+                                 vehicle_args=("--rate-hz", "500"), lockstep=False)
+            s = res.summary
+            rt = (res.sim_time_s, res.wall_time_s, s.timing.get("latency", {}), res.status)
+            print(f"\n=== {args.experiment} at 500 Hz, vehicle in REAL TIME over UDP: {res.sim_time_s:.1f} s of flight "
+                  f"in {res.wall_time_s:.2f} s wall ({s.steps} steps; {res.status})")
+            for line in StageTimes.format(s.timing):
+                print("  " + line)
+    floor_lines, floor_us = pingpong_floor()
+    print("\nsummary (lockstep)")
+    print(f"{'rate Hz':>8s} {'sim s':>7s} {'wall s':>7s} {'× real':>7s} {'µs/step':>8s} {'/ floor':>8s} "
+          f"{'lat p50 µs':>11s} {'lat p99 µs':>11s}")
     for rate, sim, wall, rtf, _total, lat, _st in rows:
-        print(f"{rate:8g} {sim:7.1f} {wall:7.2f} {rtf:7.2f} {lat.get('p50_us', float('nan')):11.0f} "
-              f"{lat.get('p99_us', float('nan')):11.0f}")
+        us = 1e6 * wall / max(sim * rate, 1.0)
+        print(f"{rate:8g} {sim:7.1f} {wall:7.2f} {rtf:7.2f} {us:8.0f} {us / floor_us:8.2f} "
+              f"{lat.get('p50_us', float('nan')):11.0f} {lat.get('p99_us', float('nan')):11.0f}")
+    print(f"  floor: bare pymavlink ping-pong {floor_us:.0f} µs/step (= {1e6 / floor_us / 500.0:.1f}× real time at "
+          f"500 Hz), measured just now; '/ floor' = the service's µs per step over it")
+    if rt is not None:
+        sim, wall, lat, st = rt
+        print(f"real time, 500 Hz: telemetry→command p50 {lat.get('p50_us', float('nan')):.0f} µs, "
+              f"p99 {lat.get('p99_us', float('nan')):.0f} µs, max {lat.get('max_us', float('nan')):.0f} µs "
+              f"(target p99 < 1000 µs; {sim:.1f} s of flight, {st})")
     print()
-    for line in pingpong_floor():
+    for line in floor_lines:
         print(line)
     return 0
 

@@ -11,7 +11,13 @@ One :class:`rerun.RecordingStream` (never the global one) tees to its sinks with
 All data sit on ONE timeline, ``vehicle_time`` (a duration, from the rows' ``t_s``), so live and replayed
 runs look alike. Each block is sent as ONE Arrow record batch (``send_record_batch``; Rerun splits it into one
 chunk per entity) — no per-sample calls; the 3D pose is decimated to ``pose_hz`` (30 Hz by default) and sent
-as a second batch. Not thread-safe: call the sink methods from one thread (the service's loop).
+as a second batch.
+
+Threading: the sink methods (``on_rows``, ``on_link``, ``on_event``, ``set_truth``) run on the service's
+loop thread and only put the block on a bounded queue (a copy, a few µs); a worker thread does all the
+Rerun work (coalescing row blocks that waited). If the worker ever falls behind by ``queue_items`` items,
+new items are dropped and counted (:attr:`Dashboard.dropped`, reported as an event at close) — the loop
+never waits. Call the sink methods from one thread.
 
 Frames: world NED, body FRD (``docs/architecture.md``). The vehicle's Transform3D is the rotation
 FRD body → NED world from the filtered ZYX Euler angles (ψ, θ, φ) and the translation
@@ -26,7 +32,10 @@ import shutil
 import socket
 import subprocess
 import sys
+import queue
+import threading
 import time
+import uuid
 import weakref
 from collections.abc import Mapping
 from pathlib import Path
@@ -79,7 +88,8 @@ _C_TRUTH = (235, 235, 235)
 _C_MOTORS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40)]
 
 
-def _free_loopback_port() -> int:
+def free_loopback_port() -> int:
+    """A TCP port free on 127.0.0.1 a moment ago."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -184,7 +194,11 @@ class Dashboard:
     """Sink that logs to Rerun. See the module docstring.
 
     Parameters beyond the contract (all keyword, with defaults): ``pose_hz`` (3D decimation),
-    ``arm_length_m`` (drawing only), ``wind_arrow_m_per_n_m`` (arrow length per N·m of wind torque).
+    ``arm_length_m`` (drawing only), ``wind_arrow_m_per_n_m`` (arrow length per N·m of wind torque),
+    ``recording_id`` (Rerun's; give the simulator the same one to share the recording, default random),
+    ``grpc_port`` (the live viewer's, default a free one), ``threaded`` (default True: the Rerun work runs on a
+    worker thread fed by a bounded queue of ``queue_items`` items; the sink methods only enqueue, never block,
+    and count what they had to drop in :attr:`dropped`).
     """
 
     def __init__(
@@ -200,6 +214,10 @@ class Dashboard:
         arm_length_m: float = 0.25,
         wind_arrow_m_per_n_m: float = 5.0,
         grpc_port: int | None = None,
+        recording_id: str | None = None,
+        threaded: bool = True,
+        queue_items: int = 64,
+        switch_interval_s: float | None = 0.0005,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -221,9 +239,16 @@ class Dashboard:
         self._url: str | None = None
         self._closed = False
         self._schemas: dict[tuple, pa.Schema] = {}
+        self._last_t = 0.0
+        self.dropped = 0                 # items (row/link blocks, events) dropped because the worker lagged
+        self.coalesced = 0               # row blocks merged with the next one by the worker
+        self.errors = 0                  # items the worker failed to log (the run goes on)
+        self._queue: queue.Queue | None = queue.Queue(maxsize=queue_items) if threaded else None
+        self._worker: threading.Thread | None = None
 
         # one application id for every run: the viewer keeps one layout; the run is the recording name
-        self.rec = rr.RecordingStream(APPLICATION_ID, send_properties=True)
+        self.recording_id = recording_id or str(uuid.uuid4())
+        self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id, send_properties=True)
         self.rec.set_log_tick_enabled(False)  # ONE timeline: vehicle_time
         self.rec.set_log_time_enabled(False)
 
@@ -242,6 +267,65 @@ class Dashboard:
         self._log_static()
         if truth:
             self.set_truth(truth)
+        self._old_switch_interval: float | None = None
+        if self._queue is not None:
+            # The worker holds the GIL while it builds a block (~1-2 ms of numpy/pyarrow); a loop thread that
+            # wakes up meanwhile waits for the interpreter's switch interval (5 ms by default) — longer than a
+            # 500 Hz period. A shorter one bounds that wait (restored at close).
+            if switch_interval_s is not None and switch_interval_s < sys.getswitchinterval():
+                self._old_switch_interval = sys.getswitchinterval()
+                sys.setswitchinterval(switch_interval_s)
+            self._worker = threading.Thread(target=self._work, name="dashboard", daemon=True)
+            self._worker.start()
+
+    # ------------------------------------------------------------------ worker
+    def _submit(self, kind: str, payload) -> None:
+        """The loop's side: hand the item to the worker; never blocks (drops and counts when full)."""
+        if self._queue is None:
+            self._handle(kind, payload)
+            return
+        try:
+            self._queue.put_nowait((kind, payload))
+        except queue.Full:
+            self.dropped += 1
+
+    def _work(self) -> None:
+        q = self._queue
+        while True:
+            items = [q.get()]
+            while True:                   # take whatever else is waiting: consecutive row blocks are coalesced
+                try:
+                    items.append(q.get_nowait())
+                except queue.Empty:
+                    break
+            stop = False
+            merged: list = []
+            for item in items:
+                if item is None:
+                    stop = True
+                    continue
+                if merged and item[0] == "rows" and merged[-1][0] == "rows":
+                    merged[-1] = ("rows", np.concatenate([merged[-1][1], item[1]]))
+                    self.coalesced += 1
+                else:
+                    merged.append(item)
+            for kind, payload in merged:
+                try:
+                    self._handle(kind, payload)
+                except Exception:  # noqa: BLE001 — the dashboard must never stop the run
+                    self.errors += 1
+            if stop:
+                return
+
+    def _handle(self, kind: str, payload) -> None:
+        if kind == "rows":
+            self._log_rows(payload)
+        elif kind == "link":
+            self._log_link(payload)
+        elif kind == "event":
+            self._log_event(payload)
+        elif kind == "truth":
+            self._set_truth(*payload)
 
     # ------------------------------------------------------------------ viewers
     @property
@@ -250,8 +334,8 @@ class Dashboard:
         return self._url
 
     def _start_web(self, web_port: int | None, grpc_port: int | None) -> str:
-        grpc_port = grpc_port or _free_loopback_port()
-        web_port = web_port or _free_loopback_port()
+        grpc_port = grpc_port or free_loopback_port()
+        web_port = web_port or free_loopback_port()
         cmd = [rerun_executable(), "--serve-web", "--bind", "127.0.0.1", "--port", str(grpc_port),
                "--web-viewer-port", str(web_port)]
         # same process group as the service: a Ctrl+C stops it too; finalize() covers exits without close()
@@ -270,7 +354,7 @@ class Dashboard:
         return proxy
 
     def _start_native(self, grpc_port: int | None) -> str:
-        grpc_port = grpc_port or _free_loopback_port()
+        grpc_port = grpc_port or free_loopback_port()
         # detached: the viewer stays open after the run so the operator can keep looking
         cmd = [rerun_executable(), "--bind", "127.0.0.1", "--port", str(grpc_port), "--expect-data-soon"]
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
@@ -347,6 +431,10 @@ class Dashboard:
         Truth is logged under /truth/<key> at the start and end of every block, so it draws as a line;
         with ``t_s`` (e.g. at a mass change) it is also logged at that instant.
         """
+        if not self._closed:
+            self._submit("truth", (dict(truth), t_s))
+
+    def _set_truth(self, truth: Mapping[str, float], t_s: float | None) -> None:
         for k, v in truth.items():
             key = _TRUTH_ALIASES.get(k)
             if key is not None and v is not None and np.isfinite(v):
@@ -399,8 +487,11 @@ class Dashboard:
     def on_rows(self, rows: np.ndarray) -> None:
         if self._closed or rows is None or len(rows) == 0:
             return
-        rows = np.asarray(rows, dtype=np.float64)
+        self._submit("rows", np.array(rows, dtype=np.float64))   # a copy: the caller may reuse its buffer
+
+    def _log_rows(self, rows: np.ndarray) -> None:
         t = rows[:, COL["t_s"]]
+        self._last_t = float(t[-1]) if np.isfinite(t[-1]) else self._last_t
         cols: list[tuple[str, np.ndarray]] = []
         for key, (dcol, acol) in _ATT_COLS.items():
             cols.append((f"/attitude/{key}", np.degrees(rows[:, [COL[dcol], COL[acol]]])))
@@ -466,7 +557,9 @@ class Dashboard:
     def on_link(self, rows: np.ndarray) -> None:
         if self._closed or rows is None or len(rows) == 0:
             return
-        rows = np.asarray(rows, dtype=np.float64)
+        self._submit("link", np.array(rows, dtype=np.float64))
+
+    def _log_link(self, rows: np.ndarray) -> None:
         L = _LINK
         self._send_scalars(rows[:, L["t_s"]], [
             ("/link/rx_rate", rows[:, L["rx_msgs_per_s"]]),
@@ -478,6 +571,9 @@ class Dashboard:
     def on_event(self, event: Event) -> None:
         if self._closed:
             return
+        self._submit("event", event)
+
+    def _log_event(self, event: Event) -> None:
         level = _EVENT_LEVEL.get(event.kind, "INFO")
         self.rec.send_columns("/events", indexes=[rr.TimeColumn(TIMELINE, duration=_durations([event.t_s]))],
                               columns=rr.TextLog.columns(text=[f"[{event.kind}] {event.text}"], level=[level]))
@@ -487,6 +583,14 @@ class Dashboard:
         if self._closed:
             return
         self._closed = True
+        if self._worker is not None:
+            self._queue.put(None)                 # after everything queued so far
+            self._worker.join(timeout=60.0)
+            if self._old_switch_interval is not None:
+                sys.setswitchinterval(self._old_switch_interval)
+        if self.dropped:
+            self._log_event(Event(self._last_t, "dashboard", f"{self.dropped} items dropped: the dashboard "
+                                                              "worker fell behind the loop"))
         try:
             self.rec.flush(timeout_sec=10.0)
         finally:
@@ -532,3 +636,40 @@ def entity_paths(rrd_path: str | os.PathLike) -> set[str]:
     from rerun.chunk import RrdReader
 
     return {chunk.entity_path for chunk in RrdReader(str(rrd_path)).stream().to_chunks()}
+
+
+def merge_into(rrd_path: str | os.PathLike, *others: str | os.PathLike, recording_id: str | None = None,
+               timeout_s: float = 120.0) -> None:
+    """Merge other .rrd files (e.g. the simulator's ``truth.rrd``) into ``rrd_path``, in place.
+
+    Uses Rerun's own ``rerun rrd merge`` (0.41). The files must share the application id and the recording
+    id to end up as ONE recording; with ``recording_id`` the others are first re-routed to it
+    (``rerun rrd route --recording-id``), e.g. to attach a live run's truth to a replay. Raises on failure
+    (``rrd_path`` is then left as it was).
+    """
+    exe = rerun_executable()
+    dst = Path(rrd_path)
+    srcs = [Path(p) for p in others if Path(p).is_file()]
+    if not srcs:
+        return
+    tmp = dst.with_name(dst.name + ".merge.tmp")
+    routed = dst.with_name(dst.name + ".route.tmp")
+    env = _viewer_env()
+    try:
+        if recording_id is not None:
+            subprocess.run([exe, "rrd", "route", "--recording-id", recording_id, *map(str, srcs), "-o", str(routed)],
+                           check=True, capture_output=True, timeout=timeout_s, env=env)
+            srcs = [routed]
+        subprocess.run([exe, "rrd", "merge", str(dst), *map(str, srcs), "-o", str(tmp)],
+                       check=True, capture_output=True, timeout=timeout_s, env=env)
+        os.replace(tmp, dst)
+    finally:
+        for p in (tmp, routed):
+            p.unlink(missing_ok=True)
+
+
+def recording_ids(rrd_path: str | os.PathLike) -> list[str]:
+    """The recording ids (not the blueprints') in an .rrd file."""
+    from rerun.chunk import RrdReader
+
+    return [e.recording_id for e in RrdReader(str(rrd_path)).recordings()]

@@ -7,6 +7,7 @@ Layout (three columns):
 """
 from __future__ import annotations
 
+import rerun as rr
 import rerun.blueprint as rrb
 
 TIMELINE = "vehicle_time"
@@ -29,6 +30,17 @@ ATTITUDE_PANELS: tuple[tuple[str, str], ...] = (
 )
 
 
+# every plot shows the whole run (not a trailing window), the legend in a corner
+_WHOLE_RUN = rrb.TimeAxis(view_range=rr.TimeRange(start=rr.TimeRangeBoundary.infinite(),
+                                                  end=rr.TimeRangeBoundary.infinite()))
+
+
+def _plot(name: str, origin: str = "/", contents=None, legend: str = "RightBottom") -> rrb.TimeSeriesView:
+    kw = {} if contents is None else {"contents": contents}
+    return rrb.TimeSeriesView(name=name, origin=origin, axis_x=_WHOLE_RUN,
+                              plot_legend=rrb.PlotLegend(corner=legend), **kw)
+
+
 def make_blueprint(rig_mode: str = "educational") -> rrb.Blueprint:
     """The dashboard layout. ``rig_mode`` only changes the 3D view's title (the rails are data, not layout)."""
     vehicle = rrb.Spatial3DView(
@@ -39,34 +51,30 @@ def make_blueprint(rig_mode: str = "educational") -> rrb.Blueprint:
         eye_controls=rrb.EyeControls3D(position=[-1.9, -1.5, -1.5], look_target=[0.0, 0.0, -0.6],
                                        eye_up=[0.0, 0.0, -1.0]),
     )
-    events = rrb.TextLogView(name="events", origin="/events")
+    # the service's events, and the simulator's (/truth/events: true mass changes) when it logs into the recording
+    events = rrb.TextLogView(name="events", origin="/", contents=["/events", "/truth/events"])
     link = rrb.Tabs(
-        rrb.TimeSeriesView(name="link: rx rate [msg/s]", origin="/link/rx_rate"),
-        rrb.TimeSeriesView(name="link: latency [ms]", origin="/link/latency"),
-        rrb.TimeSeriesView(name="link: rejected (total)", origin="/link/rejected_total"),
-        rrb.TimeSeriesView(name="loop p99 [ms]", origin="/link/loop_p99"),
+        _plot("link: rx rate [msg/s]", "/link/rx_rate"),
+        _plot("link: latency [ms]", "/link/latency"),
+        _plot("link: rejected (total)", "/link/rejected_total"),
+        _plot("loop p99 [ms]", "/link/loop_p99"),
         name="link health",
     )
     left = rrb.Vertical(vehicle, events, link, row_shares=[3, 1.2, 1.5])
 
+    # desired vs actual (filtered); the simulator's true attitude / altitude (grey) when it is in the recording
     tracking = [
-        rrb.TimeSeriesView(name=title, origin=f"/attitude/{key}") for key, title in ATTITUDE_PANELS
+        _plot(title, contents=[f"/attitude/{key}", f"/truth/attitude/{key}"]) for key, title in ATTITUDE_PANELS
     ]
-    tracking.append(rrb.TimeSeriesView(name="altitude z up [m]", origin="/altitude"))
+    tracking.append(_plot("altitude z up [m]", contents=["/altitude", "/truth/altitude"]))
     motors = rrb.Horizontal(
-        rrb.TimeSeriesView(name="motors applied [0..1]", origin="/motors/applied"),
-        rrb.TimeSeriesView(name="motors commanded [0..1]", origin="/motors/commanded"),
+        _plot("motors applied [0..1]", "/motors/applied"),
+        _plot("motors commanded [0..1]", "/motors/commanded"),
     )
     middle = rrb.Vertical(rrb.Grid(*tracking, grid_columns=2), motors, row_shares=[2, 1])
 
-    params = [
-        rrb.TimeSeriesView(
-            name=title,
-            origin="/",
-            contents=[f"/params/{key}", f"/truth/{key}"],
-        )
-        for key, title in PARAM_PANELS
-    ]
+    params = [_plot(title, contents=[f"/params/{key}", f"/truth/{key}"], legend="RightTop")
+              for key, title in PARAM_PANELS]
     right = rrb.Grid(*params, grid_columns=2)
 
     return rrb.Blueprint(

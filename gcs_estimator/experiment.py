@@ -196,8 +196,9 @@ def prepare(name_or_file, vehicle_config=None, scenario=None, duration_s=None, s
 
 def run_experiment(name_or_file, out_dir, *, vehicle_config=None, scenario=None, duration_s=None, seed=None,
                    service_config=None, dashboard: str = "off", progress: TextIO | None = sys.stdout,
-                   vehicle_args: tuple[str, ...] = ()) -> ExperimentResult:
-    """Start sim-vehicle (lockstep), fly the experiment, stop the vehicle, compare with the truth."""
+                   vehicle_args: tuple[str, ...] = (), lockstep: bool = True) -> ExperimentResult:
+    """Start sim-vehicle (lockstep; ``lockstep=False``: real time, e.g. for latency benches), fly the
+    experiment, stop the vehicle, compare with the truth."""
     from .service import Service
 
     t_begin = time.perf_counter()
@@ -213,12 +214,14 @@ def run_experiment(name_or_file, out_dir, *, vehicle_config=None, scenario=None,
                       meta={"command": "experiment", "vehicle_config": str(veh_path),
                             "scenario": str(scen) if scen else None})
     port = service.local_address[1]
-    args = [*sim_vehicle_command(), "--config", str(veh_path), "--gcs", f"udpout:127.0.0.1:{port}", "--lockstep",
+    args = [*sim_vehicle_command(), "--config", str(veh_path), "--gcs", f"udpout:127.0.0.1:{port}",
+            "--lockstep" if lockstep else "--realtime",
             "--log-dir", str(vdir), "--duration-s", repr(exp.experiment.duration_s + VEHICLE_MARGIN_S)]
     if scen is not None:
         args += ["--scenario", str(scen)]
     if seed is not None:
         args += ["--seed", str(int(seed))]
+    args += share_recording(service, dashboard, vdir)
     args += list(vehicle_args)
     with open(vdir / "stdout.txt", "wb") as so, open(vdir / "stderr.txt", "wb") as se:
         vehicle = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=so, stderr=se)
@@ -240,6 +243,7 @@ def run_experiment(name_or_file, out_dir, *, vehicle_config=None, scenario=None,
         if service.link.status.value != "closed":
             service.link.close(disarm=False)
         code = _stop(vehicle)
+    merge_truth_recording(service, vdir, progress)
     try:
         truth = read_truth(truth_file)
     except (OSError, ValueError, KeyError):
@@ -248,6 +252,45 @@ def run_experiment(name_or_file, out_dir, *, vehicle_config=None, scenario=None,
     rows = comparison_rows(exp, est, truth, out, summary.wall_time_s, summary.sim_time_s)
     return ExperimentResult(exp.name, out, summary.status, summary.reason, rows, truth, est,
                             summary.wall_time_s, summary.sim_time_s, time.perf_counter() - t_begin, code, summary)
+
+
+TRUTH_RRD = "truth.rrd"
+
+
+def share_recording(service, dashboard: str, vdir: Path) -> list[str]:
+    """The simulator logs its truth (/truth/...) into the dashboard's recording (docs/dashboard.md).
+
+    This process owns the recording id: the service's Dashboard and ``sim-vehicle --rerun-recording-id`` get
+    the same one. The vehicle saves DIR/vehicle/truth.rrd (merged into DIR/dashboard.rrd at the end, see
+    :func:`merge_truth_recording`); in "spawn"/"web" mode it also streams to the dashboard's viewer (the
+    port is chosen here, before either starts). Returns the vehicle's extra arguments ([] without Rerun)."""
+    import importlib.util
+    import uuid
+
+    if importlib.util.find_spec("rerun") is None:
+        return []
+    rid = f"{service.exp_cfg.name}-{uuid.uuid4().hex[:12]}"
+    opts: dict = {"recording_id": rid, "truth_in_recording": True}
+    args = ["--rerun-recording-id", rid, "--rerun-save", str(vdir / TRUTH_RRD)]
+    if dashboard != "off":
+        from .dashboard import free_loopback_port
+        opts["grpc_port"] = port = free_loopback_port()
+        args += ["--rerun-connect", f"rerun+http://127.0.0.1:{port}/proxy"]
+    service.dashboard_options.update(opts)
+    return args
+
+
+def merge_truth_recording(service, vdir: Path, progress: TextIO | None) -> None:
+    """DIR/dashboard.rrd += DIR/vehicle/truth.rrd (the same recording id: one recording)."""
+    dash_rrd, truth_rrd = service.out_dir / "dashboard.rrd", vdir / TRUTH_RRD
+    if "recording_id" not in service.dashboard_options or not (dash_rrd.is_file() and truth_rrd.is_file()):
+        return
+    try:
+        from .dashboard import merge_into
+        merge_into(dash_rrd, truth_rrd)
+    except Exception as exc:  # noqa: BLE001 — the results are complete without it
+        if progress is not None:
+            print(f"dashboard: the vehicle's truth was not merged into {dash_rrd}: {exc}", file=progress)
 
 
 def comparison_rows(exp: ExperimentConfig, est: dict, truth: dict, out: Path, wall_s: float,

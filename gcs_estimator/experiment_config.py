@@ -28,6 +28,16 @@ Sections (every key of a present section is required; unknown sections/keys are 
 [mrac]                  (iff controller = "mrac") inertia_prior_kg_m2, lambda_1_s, ref_lambda_rad_s,
                         ref_zeta, gamma, w_max_n_m, valid_after_s
 
+Who flies (the paper's method vs ours): ``[inertia] use`` and ``[altitude] estimator`` each select
+the estimate in their control law — ``"identifier"`` (ours: the lag-aware identifier) or
+``"gradient"`` (the paper's closed loop: eq. 10 with eq. 11's own p̂, eq. 12 with eq. 13's own m̂,
+never re-seeded). The identifiers always run (passively when the paper flies: they need only the
+applied thrusts and the motion). The recorded ``*_paper`` columns / ``paper_law`` are the gradient
+estimates only for a loop the paper's law flies, NaN/null otherwise (a gradient law running beside a
+loop it does not drive integrates someone else's tracking error; it is not the paper's method).
+With ``"gradient"`` its gain must be > 0 (``[inertia.gradient] gamma`` on some parameter,
+``[altitude] gamma_kg_s2_m2``), else the paper's law would not adapt.
+
 Times in the file are seconds of vehicle time since the flight start (the first telemetry step
 after the vehicle reports itself armed). Every bad value raises
 :class:`gcs_estimator.config.ConfigError`: one line naming the file, the key, the value and the
@@ -90,7 +100,7 @@ class MassIdentifierSection:
 @dataclass(frozen=True)
 class AltitudeSection:
     initial_mass_kg: float      # kg, initial guess m̂(0), in (mass_min_kg, mass_max_kg)
-    estimator: str              # "identifier" (lag-aware RLS, gradient until valid) | "gradient" (eq. 13)
+    estimator: str              # who flies: "identifier" (lag-aware RLS, gradient until valid) | "gradient" (paper eq. 13; RLS passive)
     lambda_1_s: float           # 1/s, Λ of s = ξ̃̇ + Λ ξ̃, (0, 50]
     kd_n_s_m: float             # N s/m, K_d, (0, 1000]
     gamma_kg_s2_m2: float       # kg s²/m², Γ of eq. (13), [0, 10]
@@ -160,7 +170,7 @@ class InertiaIdentifierSection:
 class InertiaSection:
     initial_guess_kg_m2: tuple[float, float, float]   # kg m², p̂(0) = (Ixx, Iyy, Izz), each (0, 10]
     bounds_factor: float        # projection box [guess/f, guess·f], (1, 100]
-    use: str                    # estimate the controller uses: "identifier" | "gradient" (paper)
+    use: str                    # who flies: "identifier" (ours) | "gradient" (paper eq. 10-11; identifier passive)
     rows: tuple[str, ...]       # η rows the identifier fits: subset of ("psi", "theta", "phi")
     kp_n_m_per_rad: tuple[float, float, float]        # N m/rad per (ψ, θ, φ), each (0, 100]
     kd_n_m_s_per_rad: tuple[float, float, float]      # N m s/rad per (ψ, θ, φ), each (0, 100]
@@ -468,6 +478,13 @@ def _cross_checks(cfg: ExperimentConfig, source: str) -> None:
     if x.multisine is not None and x.multisine.roll_peak_deg + x.multisine.pitch_peak_deg \
             + x.multisine.yaw_peak_deg == 0.0:
         raise ConfigError(f"{source}: [excitation.multisine] all peaks are 0: nothing to excite")
+    if a.estimator == "gradient" and a.gamma_kg_s2_m2 == 0.0:
+        raise ConfigError(f"{source}: [altitude] gamma_kg_s2_m2 = 0.0: must be > 0 with estimator = 'gradient' "
+                          "(the paper's eq. 13 flies and would not adapt)")
+    if cfg.inertia is not None and cfg.inertia.use == "gradient" and max(cfg.inertia.gradient.gamma) == 0.0:
+        raise ConfigError(f"{source}: [inertia.gradient] gamma = {list(cfg.inertia.gradient.gamma)!r}: some "
+                          "entry must be > 0 with [inertia] use = 'gradient' (the paper's eq. 11 flies and would "
+                          "not adapt)")
     if cfg.inertia is not None and rig and "psi" in cfg.inertia.rows:
         raise ConfigError(f"{source}: [inertia] rows = {list(cfg.inertia.rows)!r}: 'psi' carries the rig's "
                           "yaw-constraint torque on the educational rig")

@@ -7,12 +7,20 @@ paper's frame (η = (ψ, θ, φ), z up):
 1. references: altitude z_d(τ) = take-off ramp + optional altitude sine (laws/mass.py
    ``TakeoffSineReference``); attitude η_d(τ) = the excitation (trajectories.py: eq. 22 or the
    multi-sine) + a slow position-hold tilt on the horizontal axes the vehicle is free to drift on
-   (the rig's y; x and y in free flight). The position-hold term is treated as quasi-static (its
-   derivatives are not fed forward): it is a few degrees at ≪ 1 Hz;
+   (the rig's y; x and y in free flight). The position-hold tilt (≤ a few degrees) passes through a
+   critically damped low-pass (ω_f = 4 rad/s) whose rate and acceleration are fed forward, so η̇_d, η̈_d
+   are the derivatives of η_d. (Its D term answers the excitation itself — rolling moves y at the
+   excitation frequency — and an unfed term there biased the eq. 11 law to the box bound in roll);
 2. thrust: the eq. (12) altitude law with the mass estimate (eq. 13 gradient / lag-aware identifier);
 3. torque: either the eq. (10)–(11) inertia controller with the lag-aware identifier
    (``[attitude] controller = "inertia"``) or the eq. (15)–(18) wind MRAC (``"mrac"``). On the
    educational rig the ψ row of τ_η is not commanded (the stand holds yaw);
+
+   Who flies: ``[inertia] use`` and ``[altitude] estimator`` = ``"identifier"`` (ours flies) or
+   ``"gradient"`` (the paper's eq. 10–11 / 12–13 closed loop flies, ours runs passively on the same
+   telemetry — valid, since it needs only the applied thrusts and the motion). The record's paper
+   columns are the gradient estimates only when the paper's law flies its loop, NaN otherwise; the
+   ours columns are always the identifiers' (mass: the control's m̂ when ours flies);
 4. the mixer: (τ_η, thrust) → motor thrusts with attitude priority → fractions of max thrust.
 
 Every identifier uses only telemetry — η, η̇, z, v_z from the filters and the thrusts the vehicle
@@ -45,6 +53,7 @@ from .records import COL
 __all__ = ["Flight", "Estimates", "NAN3"]
 
 NAN3 = (math.nan, math.nan, math.nan)
+_HOLD_FILTER_RAD_S = 4.0       # rad/s, ω_f of the position-hold tilt's low-pass (see step)
 _STD_EVERY_STEPS = 25          # the inertia covariance is recomputed this often (rows hold it between)
 
 # contiguous column blocks of records.STEP_COLUMNS
@@ -135,6 +144,7 @@ class Flight:
                                        airframe.yaw_moment_per_thrust_m)
         self._fmax = float(airframe.max_thrust_per_motor_n)
         self._alloc = mixer.allocation_matrix(self.airframe)
+        self._mixer = mixer.FastMixer(self.airframe)     # mix_info on plain floats (tests/test_mixer.py)
 
         a = cfg.altitude
         self.z_ref = mass_law.TakeoffSineReference(
@@ -156,6 +166,9 @@ class Flight:
         self.excitation_start_s = cfg.excitation.start_s if self.excitation is not None else math.inf
         h = cfg.position_hold
         self._hold = traj.LateralCorrectionGains(h.kp_rad_per_m, h.kd_rad_s_per_m, math.radians(h.limit_deg))
+        # the hold tilt on (θ, φ) through the critically damped low-pass _HOLD_FILTER_RAD_S:
+        # (h_θ, h_φ, ḣ_θ, ḣ_φ)
+        self._hold_f = (0.0, 0.0, 0.0, 0.0)
 
         self.inertia = None
         self.mrac = None
@@ -182,6 +195,14 @@ class Flight:
                 rig_mode=cfg.experiment.rig_mode)
             self._mrac_inertia = np.asarray(m.inertia_prior_kg_m2, float)
             self._wind_valid_after_s = m.valid_after_s
+
+        # Who flies each loop. The "paper" columns (records: *_paper) hold the eq. (11) / (13) gradient
+        # estimate only while that law is in the control law it adapts ([inertia] use = "gradient",
+        # [altitude] estimator = "gradient"); otherwise NaN. A gradient law run passively beside a loop
+        # it does not drive has no restoring term (its p̂ is not in the error dynamics): p̂ = Γ∫Yᵀs is
+        # then an open integral of someone else's tracking error, not the paper's method.
+        self.paper_flies_attitude = self.inertia is not None and self.inertia.use == "gradient"
+        self.paper_flies_altitude = self.altitude.estimator == "gradient"
 
         # state
         self.steps = 0
@@ -213,7 +234,7 @@ class Flight:
         self.airborne = airborne = z_up_m > self._airborne_z
 
         # 1. references
-        z_ref = self.z_ref(tau_s)
+        z_ref = self.z_ref.values(tau_s)         # (z_d, ż_d, z̈_d) as floats
         eta_d, eta_dot_d, eta_ddot_d = self._eta_d, self._eta_dot_d, self._eta_ddot_d
         if self.excitation is not None and tau_s >= self.excitation_start_s:
             r = self.excitation.reference(tau_s)
@@ -226,7 +247,8 @@ class Flight:
             eta_ddot_d[:] = 0.0
         hold = self._hold
         if self.rig:
-            eta_d[2] += traj.lateral_roll_correction_rad(float(pos_ned_m[1]), float(vel_ned_m_s[1]), hold)
+            h_theta = 0.0
+            h_phi = traj.lateral_roll_correction_rad(float(pos_ned_m[1]), float(vel_ned_m_s[1]), hold)
         else:
             # heading frame: x_h forward, y_h right; +θ (nose up) accelerates −x_h, +φ accelerates +y_h
             psi = float(eta[0])
@@ -235,8 +257,26 @@ class Flight:
                                 float(vel_ned_m_s[0]), float(vel_ned_m_s[1]))
             xh, yh = c * xn + s * yn, -s * xn + c * yn
             vxh, vyh = c * vxn + s * vyn, -s * vxn + c * vyn
-            eta_d[2] += traj.lateral_roll_correction_rad(yh, vyh, hold)
-            eta_d[1] -= traj.lateral_roll_correction_rad(xh, vxh, hold)
+            h_phi = traj.lateral_roll_correction_rad(yh, vyh, hold)
+            h_theta = -traj.lateral_roll_correction_rad(xh, vxh, hold)
+        # Low-pass the hold tilt (critically damped, ω_f) and feed its rate and acceleration forward, so
+        # (η_d, η̇_d, η̈_d) stay consistent: eq. (10)–(11) and the MRAC assume η̇_d, η̈_d are η_d's
+        # derivatives (an unfed hold term at the excitation frequency biases eq. 11 — roll on the rig).
+        w = _HOLD_FILTER_RAD_S                 # plain floats: semi-implicit Euler of h'' = w²(h_raw − h) − 2w h'
+        h0, h1, hd0, hd1 = self._hold_f
+        hdd0 = w * w * (h_theta - h0) - 2.0 * w * hd0
+        hdd1 = w * w * (h_phi - h1) - 2.0 * w * hd1
+        hd0 += dt_s * hdd0
+        hd1 += dt_s * hdd1
+        h0 += dt_s * hd0
+        h1 += dt_s * hd1
+        self._hold_f = (h0, h1, hd0, hd1)
+        eta_d[1] += h0
+        eta_d[2] += h1
+        eta_dot_d[1] += hd0
+        eta_dot_d[2] += hd1
+        eta_ddot_d[1] += hdd0
+        eta_ddot_d[2] += hdd1
 
         # 2. thrust (eq. 12, mass from eq. 13 / the identifier)
         u_n = float(self.altitude.update(z_ref, z_up_m, vz_up_m_s, eta, thrust, dt_s)[0])
@@ -244,7 +284,7 @@ class Flight:
         # 3. torque
         if self.inertia is not None:
             adapt = airborne and tau_s >= self.excitation_start_s
-            tau_applied = inertia_law.tau_eta_from_motor_thrusts(eta, thrust, self._alloc)
+            tau_applied = inertia_law.tau_eta_from_motor_thrusts_fast(eta, thrust, self._mixer.allocation_rows)
             tau_eta = self.inertia.update(eta, eta_dot, (eta_d, eta_dot_d, eta_ddot_d), tau_applied, dt_s,
                                           adapt=adapt)
         else:
@@ -261,10 +301,8 @@ class Flight:
             t_eta[0] = 0.0                     # ψ is held by the stand
 
         # 4. mixer
-        mix = mixer.mix_info(t_eta, u_n, eta, self.airframe)
-        if mix.saturated:
+        if self._mixer.mix_fractions(t_eta, u_n, eta, self.cmd_frac):    # = mixer.mix_info, on floats
             self.saturated_steps += 1
-        np.multiply(mix.motor_thrust_n, 1.0 / self._fmax, out=self.cmd_frac)
 
         if row is not None:
             self._fill_row(row, z_ref, eta, eta_dot, z_up_m, vz_up_m_s, pos_ned_m, motor_frac)
@@ -281,16 +319,20 @@ class Flight:
         row[_C_MOT:_C_MOT + 4] = motor_frac
         row[_C_CMD:_C_CMD + 4] = self.cmd_frac
         alt = self.altitude
-        row[_C_M] = alt.mass_kg
+        if self.paper_flies_altitude:          # eq. (13) flies; ours (the identifier) runs passively
+            row[_C_M] = alt.mass_identifier_kg
+            row[_C_MP] = alt.mass_gradient_kg
+        else:
+            row[_C_M] = alt.mass_kg
+            row[_C_MP] = math.nan
         row[_C_MSTD] = alt.identifier.std_kg
-        row[_C_MP] = alt.mass_gradient_kg
         if self.inertia is not None:
             ident = self.inertia.identifier
             row[_C_I:_C_I + 3] = ident.p_hat
             if self.steps % _STD_EVERY_STEPS == 1 or self.steps == 1:
                 self._std[:] = ident.std_kg_m2
             row[_C_ISTD:_C_ISTD + 3] = self._std
-            row[_C_IP:_C_IP + 3] = self.inertia.gradient.p_hat
+            row[_C_IP:_C_IP + 3] = self.inertia.gradient.p_hat if self.paper_flies_attitude else math.nan
             row[_C_W:_C_W + 3] = math.nan
         else:
             row[_C_I:_C_I + 3] = math.nan
@@ -307,7 +349,8 @@ class Flight:
             p = tuple(float(x) for x in ident.p_hat)
             std = tuple(float(x) for x in ident.std_kg_m2)
             v_i = tuple(bool(b) for b in ident.valid()) if self.steps else (False,) * 3
-            p_paper = tuple(float(x) for x in self.inertia.gradient.p_hat)
+            p_paper = (tuple(float(x) for x in self.inertia.gradient.p_hat) if self.paper_flies_attitude
+                       else NAN3)
         else:
             p = std = p_paper = NAN3
             v_i = (False, False, False)
@@ -317,11 +360,15 @@ class Flight:
             v_w = tuple(bool(b) and ok for b in self.mrac.valid_body)
         else:
             w, v_w = NAN3, (False, False, False)
-        return Estimates(inertia_kg_m2=p, inertia_std_kg_m2=std, mass_kg=float(alt.mass_kg),
+        if self.paper_flies_altitude:          # ours = the passive identifier (its std/validity below)
+            m_ours, m_paper = float(alt.mass_identifier_kg), float(alt.mass_gradient_kg)
+        else:
+            m_ours, m_paper = float(alt.mass_kg), math.nan
+        return Estimates(inertia_kg_m2=p, inertia_std_kg_m2=std, mass_kg=m_ours,
                          mass_std_kg=float(alt.identifier.std_kg), wind_torque_n_m=w,
                          valid_inertia=v_i, valid_mass=bool(alt.identifier_valid) and self.steps > 0,
                          valid_wind=v_w, inertia_paper_kg_m2=p_paper,
-                         mass_paper_kg=float(alt.mass_gradient_kg))
+                         mass_paper_kg=m_paper)
 
     def phase(self, tau_s: float) -> str:
         if tau_s < self.cfg.takeoff.takeoff_s:

@@ -31,11 +31,18 @@ import errno
 import math
 import select
 import socket
+import struct
 import time
 from pathlib import Path
 from typing import Callable, Mapping
 
 from pymavlink.dialects.v20 import common as mavlink2
+
+try:  # the CRC pymavlink itself uses when fastcrc is installed
+    from fastcrc.crc16 import mcrf4xx as _mcrf4xx
+except ImportError:  # pragma: no cover - pymavlink's own (pure Python) CRC
+    def _mcrf4xx(data, initial=0xFFFF):
+        return mavlink2.x25crc(bytes(data)).crc
 
 from .config import LinkConfig, parse_connect_url
 from .telemetry import ACCEPTED, NOT_A_STEP, REJECTED, TelemetryAssembler
@@ -57,7 +64,125 @@ _MSG_ID_COMMAND_ACK = 77
 _MSG_ID_BAD_DATA = -2
 
 __all__ = ["GcsLink", "LinkStatus", "LinkError", "CommandError", "TIMEOUT", "ACCEPTED",
-           "REJECTED", "LINK_LOST"]
+           "REJECTED", "LINK_LOST", "FastDecoder", "FastFramer"]
+
+_V2_HEADER = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+
+
+# --- fast paths (checked against pymavlink, tests/test_gcs_link.py) ------------------------------
+class _DecodeSpec:
+    """What pymavlink's ``MAVLink.decode`` needs for one message type, precomputed."""
+
+    __slots__ = ("cls", "unpack", "size", "crc_extra", "fields", "template", "has_str")
+
+    def __init__(self, cls) -> None:
+        self.cls = cls
+        self.unpack = cls.unpacker.unpack
+        self.size = cls.unpacker.size
+        self.crc_extra = bytes((cls.crc_extra,))
+        # (name, first index in the wire tuple, length) in declared (fieldnames) order, as decode() does
+        lens = cls.lengths
+        self.fields = tuple((name, sum(lens[:order]), lens[order]) for name, order in zip(cls.fieldnames, cls.orders))
+        self.has_str = "s" in cls.unpacker.format
+        proto = cls.__new__(cls)                   # what the generated __init__ sets besides the fields
+        mavlink2.MAVLink_message.__init__(proto, cls.id, cls.msgname)
+        proto._fieldnames = cls.fieldnames
+        proto._instance_field = cls.instance_field
+        proto._instance_offset = cls.instance_offset
+        proto._signed = False
+        self.template = {k: v for k, v in proto.__dict__.items() if k != "_header"}
+
+
+class FastDecoder:
+    """Decodes one datagram of unsigned MAVLink 2 frames into the same message objects as
+    pymavlink's ``parse_buffer`` (same class, fields, ``_header``, ``_msgbuf``, ``_payload``, ``_crc``)
+    with far less interpretation per frame, or returns None when anything is unusual (another
+    protocol version, signing, an unknown type, a bad CRC, a cut frame, junk): the caller then hands
+    the datagram to pymavlink, which reports those cases as it always has."""
+
+    TYPES = (mavlink2.MAVLink_heartbeat_message, mavlink2.MAVLink_sys_status_message,
+             mavlink2.MAVLink_attitude_message, mavlink2.MAVLink_local_position_ned_message,
+             mavlink2.MAVLink_highres_imu_message, mavlink2.MAVLink_actuator_output_status_message,
+             mavlink2.MAVLink_command_ack_message)
+
+    def __init__(self, types=TYPES) -> None:
+        self._specs = {cls.id: _DecodeSpec(cls) for cls in types}
+
+    def decode(self, data: bytes) -> list | None:
+        specs = self._specs
+        header = mavlink2.MAVLink_header
+        n = len(data)
+        i = 0
+        out = []
+        while i < n:
+            if n - i < 12 or data[i] != 0xFD or data[i + 2] != 0:
+                return None                        # not an unsigned MAVLink 2 frame: pymavlink decides
+            mlen = data[i + 1]
+            end = i + 12 + mlen
+            if end > n:
+                return None
+            msg_id = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
+            spec = specs.get(msg_id)
+            if spec is None:
+                return None
+            crc = data[end - 2] | (data[end - 1] << 8)
+            if _mcrf4xx(data[i + 1:end - 2] + spec.crc_extra, 0xFFFF) != crc:
+                return None
+            payload = data[i + 10:end - 2]
+            size = spec.size
+            if mlen < size:
+                payload += bytes(size - mlen)      # MAVLink 2 trailing-zero truncation
+            t = spec.unpack(payload[:size])
+            m = spec.cls.__new__(spec.cls)
+            d = m.__dict__
+            d.update(spec.template)
+            for name, tip, length in spec.fields:
+                if length == 1:
+                    d[name] = t[tip]
+                else:
+                    d[name] = list(t[tip:tip + length])
+            if spec.has_str:
+                for name, _tip, _length in spec.fields:
+                    v = d[name]
+                    if isinstance(v, bytes):
+                        d[name] = v.rstrip(b"\x00")
+            msgbuf = bytearray(data[i:end])
+            d["_msgbuf"] = msgbuf
+            d["_payload"] = msgbuf[6:-2]           # sic: pymavlink's decode slices from 6
+            d["_crc"] = crc
+            d["_header"] = header(msg_id, 0, data[i + 3], mlen, data[i + 4], data[i + 5], data[i + 6])
+            out.append(m)
+            i = end
+        return out
+
+
+class FastFramer:
+    """MAVLink 2 framing of one message type, byte for byte what pymavlink's
+    ``MAVLink_message.pack`` produces on an unsigned link (trailing payload zeros stripped, at least
+    one byte kept; CRC-16/MCRF4XX over header[1:] + payload + crc_extra), without building a message
+    object. Advances ``mav.seq`` like GcsLink._send does after pymavlink's pack."""
+
+    __slots__ = ("pack_payload", "msgid", "crc_extra")
+
+    def __init__(self, msg_cls) -> None:
+        self.pack_payload = msg_cls.unpacker.pack
+        self.msgid = msg_cls.id
+        self.crc_extra = bytes((msg_cls.crc_extra,))
+
+    def frame(self, mav, payload: bytes) -> bytes:
+        payload = payload.rstrip(b"\x00") or payload[:1]
+        msgid = self.msgid
+        body = _V2_HEADER.pack(253, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
+                               msgid & 0xFFFF, msgid >> 16)[1:] + payload
+        mav.seq = (mav.seq + 1) & 0xFF
+        return b"\xfd" + body + _CRC.pack(_mcrf4xx(body + self.crc_extra, 0xFFFF))
+
+
+_SET_ACTUATOR_CONTROL_TARGET = FastFramer(mavlink2.MAVLink_set_actuator_control_target_message)
+_NAMED_VALUE_FLOAT = FastFramer(mavlink2.MAVLink_named_value_float_message)
+assert mavlink2.MAVLink_set_actuator_control_target_message.unpacker.format == "<Q8fBBB"
+assert mavlink2.MAVLink_named_value_float_message.unpacker.format == "<If10s"
 
 
 class LinkError(RuntimeError):
@@ -117,6 +242,7 @@ class GcsLink:
         self._poller = select.poll()
         self._poller.register(self._sock.fileno(), select.POLLIN)
         self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
+        self._fast_rx = FastDecoder()
         now = clock()
         self._t_open = now
         self._last_rx = now
@@ -129,6 +255,14 @@ class GcsLink:
     @property
     def local_address(self) -> tuple[str, int]:
         return self._sock.getsockname()
+
+    def fileno(self) -> int:
+        """The UDP socket's file descriptor (to wait for readability, e.g. with select.poll)."""
+        return self._sock.fileno()
+
+    def has_pending(self) -> bool:
+        """True when parsed messages are already queued: the next poll() will not need the socket."""
+        return bool(self._pending)
 
     @property
     def last_imu_time_usec(self) -> int:
@@ -222,18 +356,23 @@ class GcsLink:
         c = self.counts
         c["rx_datagrams"] += 1
         mav = self.mav
-        try:
-            msgs = mav.parse_buffer(data)
-        except Exception:               # a malformed frame must not kill the service
-            msgs = None
-            c["rx_bad"] += 1
-            mav.buf_index = len(mav.buf)
-        if mav.buf_index != len(mav.buf):
-            # A datagram is self-contained: never complete its cut-off tail with the next one.
-            c["rx_bad"] += 1
-            mav.buf = bytearray()
-            mav.buf_index = 0
-            mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+        msgs = self._fast_rx.decode(data)   # the usual datagrams; anything unusual goes to pymavlink
+        if msgs is not None:
+            mav.total_bytes_received += len(data)
+            mav.total_packets_received += len(msgs)
+        else:
+            try:
+                msgs = mav.parse_buffer(data)
+            except Exception:               # a malformed frame must not kill the service
+                msgs = None
+                c["rx_bad"] += 1
+                mav.buf_index = len(mav.buf)
+            if mav.buf_index != len(mav.buf):
+                # A datagram is self-contained: never complete its cut-off tail with the next one.
+                c["rx_bad"] += 1
+                mav.buf = bytearray()
+                mav.buf_index = 0
+                mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
         if not msgs:
             return
         t_unix = time.time()
@@ -290,6 +429,12 @@ class GcsLink:
         mav = self.mav
         buf = msg.pack(mav)
         mav.seq = (mav.seq + 1) & 0xFF    # pack() alone does not advance the sequence
+        self._send_frame(buf)
+
+    def _send_frame(self, buf: bytes) -> None:
+        """Send one packed frame (the sequence number already advanced) and log it."""
+        if self.vehicle_address is None:
+            raise LinkError("no vehicle address yet (nothing heard from the vehicle)")
         try:
             self._sock.sendto(buf, self.vehicle_address)
         except OSError as exc:
@@ -309,8 +454,16 @@ class GcsLink:
         if not math.isfinite(c[0] + c[1] + c[2] + c[3]):
             raise ValueError(f"non-finite motor fraction in {c[:4]}")
         t = self.assembler.last_imu_time_usec if time_usec is None else time_usec
-        self._send(self.mav.set_actuator_control_target_encode(
-            max(t, 0), 0, VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID, c))
+        if self.vehicle_address is None:
+            raise LinkError("no vehicle address yet (nothing heard from the vehicle)")
+        if self.mav.signing.sign_outgoing:
+            self._send(self.mav.set_actuator_control_target_encode(
+                max(t, 0), 0, VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID, c))
+            return
+        # = set_actuator_control_target_encode(...).pack(mav), struct-packed (tests/test_gcs_link.py)
+        fr = _SET_ACTUATOR_CONTROL_TARGET
+        self._send_frame(fr.frame(self.mav, fr.pack_payload(max(t, 0), c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7],
+                                                            0, VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID)))
 
     def publish_estimates(self, values: Mapping[str, float], force: bool = False) -> bool:
         """NAMED_VALUE_FLOAT per entry (name <= 10 ASCII chars; NaN = not valid), at most
@@ -329,7 +482,11 @@ class GcsLink:
                 if not 0 < len(b) <= NAME_MAX_CHARS:
                     raise ValueError(f"NAMED_VALUE_FLOAT name {name!r}: 1..{NAME_MAX_CHARS} chars")
                 self._names[name] = b
-            self._send(self.mav.named_value_float_encode(t_ms, b, float(value)))
+            if self.mav.signing.sign_outgoing:
+                self._send(self.mav.named_value_float_encode(t_ms, b, float(value)))
+            else:   # = named_value_float_encode(t_ms, b, value).pack(mav), struct-packed
+                fr = _NAMED_VALUE_FLOAT
+                self._send_frame(fr.frame(self.mav, fr.pack_payload(t_ms, float(value), b)))
         return True
 
     # --- commands --------------------------------------------------------------------------

@@ -30,10 +30,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs_estimator.model.rotations import tau_body_from_tau_eta
+from gcs_estimator.model.rotations import COS_THETA_MIN, tau_body_from_tau_eta
 
 __all__ = [
     "Airframe",
+    "FastMixer",
     "MixResult",
     "allocation_matrix",
     "wrench_from_thrusts",
@@ -166,3 +167,75 @@ def mix(tau_eta_n_m, thrust_n: float, eta, airframe) -> np.ndarray:
 def to_fractions(motor_thrust_n, airframe) -> np.ndarray:
     """f / f_max: the SET_ACTUATOR_CONTROL_TARGET controls[0..3] values."""
     return np.asarray(motor_thrust_n, dtype=float) / float(airframe.max_thrust_per_motor_n)
+
+
+class FastMixer:
+    """:func:`mix_info` for one airframe on plain floats (the per-step path of flight.py).
+
+    The allocation's inverse is closed-form and computed once: A⁻¹ = Aᵀ diag(1/4, 1/(4d²), 1/(4d²),
+    1/(4k²)) (the rows of A are orthogonal), i.e. f_rp = (τx/4d)(1, 1, −1, −1) + (τy/4d)(1, −1, −1, 1),
+    f_yaw = (τz/4k)(−1, 1, −1, 1), f_T = T/4. Same priority steps and the same floating-point operations
+    as :func:`mix_body_info`, after τ_b = W_η⁻ᵀ τ_η; tests/test_mixer.py checks it against
+    :func:`mix_info` on random inputs, saturated and not.
+    """
+
+    __slots__ = ("airframe", "allocation", "allocation_rows", "allocation_inverse", "_d4", "_k4", "_fmax", "_inv_fmax")
+
+    def __init__(self, airframe) -> None:
+        d, k, fmax = _geometry(airframe)
+        self.airframe = airframe
+        self.allocation = allocation_matrix(airframe)
+        self.allocation_rows = self.allocation.tolist()
+        scale = np.array([0.25, 0.25 / (d * d), 0.25 / (d * d), 0.25 / (k * k) if k > 0.0 else 0.0])
+        self.allocation_inverse = self.allocation.T * scale[None, :]
+        self._d4 = 4.0 * d
+        self._k4 = 4.0 * k
+        self._fmax = fmax
+        self._inv_fmax = 1.0 / fmax
+
+    def mix(self, tau_eta_n_m, thrust_n: float, eta) -> tuple[list[float], bool]:
+        """(motor thrusts f1..f4 N, saturated) — :func:`mix_info`'s motor_thrust_n and saturated."""
+        t_psi, t_theta, t_phi = (float(x) for x in tau_eta_n_m)
+        theta, phi = float(eta[1]), float(eta[2])
+        st, ct, sp, cp = math.sin(theta), math.cos(theta), math.sin(phi), math.cos(phi)
+        if abs(ct) < COS_THETA_MIN:
+            raise ValueError(f"pitch theta = {abs(math.degrees(theta)):.4f} deg is within gimbal lock "
+                             f"(|cos theta| < {COS_THETA_MIN}); W_eta is singular there")
+        kk = (t_psi + st * t_phi) / ct                      # τ_b = W_η⁻ᵀ τ_η
+        tx, ty, tz = t_phi, sp * kk + cp * t_theta, cp * kk - sp * t_theta
+        thrust = float(thrust_n)
+        if not math.isfinite(tx + ty + tz + thrust):
+            raise ValueError(f"mixer input must be finite: tau_b={[tx, ty, tz]}, thrust={thrust}")
+        fmax = self._fmax
+        a, b = tx / self._d4, ty / self._d4
+        rp = [a + b, a - b, -a - b, -a + b]
+        c = tz / self._k4 if self._k4 > 0.0 else 0.0
+        yaw = [-c, c, -c, c] if self._k4 > 0.0 else [0.0, 0.0, 0.0, 0.0]
+        # 1. roll/pitch: kept unless its spread alone exceeds the motor range.
+        spread = max(rp) - min(rp)
+        rp_scale = 1.0 if spread <= fmax else fmax / spread
+        rp = [rp_scale * x for x in rp]
+        # 2. yaw gives way: the largest α ∈ [0, 1] with spread(rp + α yaw) ≤ fmax.
+        alpha = 1.0
+        for i in range(4):
+            for j in range(4):
+                db = yaw[i] - yaw[j]
+                if db > 0.0:
+                    alpha = min(alpha, (fmax - (rp[i] - rp[j])) / db)
+        alpha = max(0.0, alpha)
+        g = [x + alpha * y for x, y in zip(rp, yaw)]
+        # 3. collective: closest shift to T/4 that keeps every motor in [0, fmax].
+        lo, hi = -min(g), fmax - max(g)
+        c_des = thrust / 4.0
+        cc = min(max(c_des, lo), hi) if lo <= hi else 0.5 * (lo + hi)
+        # 4. rounding only.
+        f = [min(max(x + cc, 0.0), fmax) for x in g]
+        saturated = rp_scale < 1.0 or alpha < 1.0 or abs(cc - c_des) > 1e-12 * max(1.0, abs(c_des))
+        return f, saturated
+
+    def mix_fractions(self, tau_eta_n_m, thrust_n: float, eta, out: np.ndarray) -> bool:
+        """Motor thrusts as fractions of f_max into ``out`` (4,); returns saturated."""
+        f, saturated = self.mix(tau_eta_n_m, thrust_n, eta)
+        inv = self._inv_fmax
+        out[0], out[1], out[2], out[3] = f[0] * inv, f[1] * inv, f[2] * inv, f[3] * inv
+        return saturated

@@ -80,8 +80,12 @@ def replay(tlog_path, exp_cfg: ExperimentConfig, svc_cfg: ServiceConfig, out_dir
                 pass
 
     sinks: list = [results]
+    # a run of `gcs-estimator experiment` keeps the simulator's truth recording beside the log: the replay's
+    # dashboard gets it too (re-routed to the replay's recording id), so it looks like the live one
+    truth_rrd = tlog_path.parent / "vehicle" / "truth.rrd"
     dash = open_dashboard(out, "off", exp_cfg, truth, svc_cfg.airframe.arm_length_m,
-                          lambda msg: results.on_event(Event(math.nan, "dashboard", msg)))
+                          lambda msg: results.on_event(Event(math.nan, "dashboard", msg)),
+                          truth_in_recording=truth_rrd.is_file())
     if dash is not None:
         sinks.append(dash)
     steps = RowBuffer(sinks)
@@ -129,6 +133,9 @@ def replay(tlog_path, exp_cfg: ExperimentConfig, svc_cfg: ServiceConfig, out_dir
         if dash is not None:
             try:
                 dash.close()
+                if truth_rrd.is_file():
+                    from .dashboard import merge_into
+                    merge_into(dash.rrd_path, truth_rrd, recording_id=dash.recording_id)
             except Exception:  # noqa: BLE001
                 pass
     dst = out / "telemetry.tlog"

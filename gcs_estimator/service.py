@@ -214,12 +214,16 @@ def write_effective_configs(out_dir: Path, exp_cfg: ExperimentConfig, svc_cfg: S
 
 
 def open_dashboard(out_dir: Path, mode: str, exp_cfg: ExperimentConfig, truth: dict | None,
-                   arm_length_m: float, on_error: Callable[[str], None]):
-    """The Dashboard sink, or None (the failure is reported) when Rerun is not available."""
+                   arm_length_m: float, on_error: Callable[[str], None], *, truth_in_recording: bool = False,
+                   **options):
+    """The Dashboard sink, or None (the failure is reported) when Rerun is not available.
+    ``truth_in_recording``: the simulator logs its own truth into the recording (no /truth/ from here);
+    ``options``: more Dashboard keywords (recording_id, grpc_port)."""
     try:
         from .dashboard import Dashboard
         return Dashboard(out_dir, mode=mode, experiment_name=exp_cfg.name, rig_mode=exp_cfg.experiment.rig_mode,
-                         truth=dashboard_truth(truth), arm_length_m=arm_length_m)
+                         truth=None if truth_in_recording else dashboard_truth(truth), arm_length_m=arm_length_m,
+                         **options)
     except Exception as exc:  # noqa: BLE001 — the dashboard is optional; the results are not
         on_error(f"dashboard not available: {type(exc).__name__}: {exc}")
         return None
@@ -262,18 +266,18 @@ class RunSummary:
 
 # --- the live service ------------------------------------------------------------------------------
 class _LinkAdapter:
-    """What the loop needs from GcsLink beyond its public API (thin adapter, see the report to the lead):
-    the socket's file descriptor, to time "wait" apart from "recv/parse", and whether parsed messages
-    are already queued (then there is nothing to wait for)."""
+    """Waits for the link to become readable, so the loop times "wait" apart from "recv/parse":
+    GcsLink.fileno() (the socket) and GcsLink.has_pending() (parsed messages already queued: then there
+    is nothing to wait for)."""
 
     def __init__(self, link: GcsLink) -> None:
         self._link = link
         self._poller = select.poll()
-        self._poller.register(link._sock.fileno(), select.POLLIN)   # noqa: SLF001
-        self._pending = link._pending                                 # noqa: SLF001
+        self._poller.register(link.fileno(), select.POLLIN)
+        self._has_pending = link.has_pending
 
     def wait_readable(self, timeout_s: float) -> None:
-        if not self._pending:
+        if not self._has_pending():
             self._poller.poll(max(0, int(timeout_s * 1000.0)))
 
 
@@ -294,6 +298,7 @@ class Service:
         self.connect_timeout_s = connect_timeout_s
         self.install_signal_handlers = install_signal_handlers
         self.stop_requested: str | None = None
+        self.dashboard_options: dict = {}      # more open_dashboard keywords (experiment.py: recording id, port)
         # bind now, so a caller can start the vehicle after construction (udpin:HOST:0 picks a free port)
         self.link = GcsLink(svc_cfg.link, tlog_path=self.out_dir / "telemetry.tlog")
 
@@ -345,12 +350,12 @@ class Service:
                     pass
 
         dash = open_dashboard(out, self.dashboard_mode, cfg, self.truth, svc.airframe.arm_length_m,
-                              lambda msg: event(math.nan, "dashboard", msg))
+                              lambda msg: event(math.nan, "dashboard", msg), **self.dashboard_options)
         sinks = [results] + ([dash] if dash is not None else [])
         if dash is not None:
             events.append(dash)
-            if dash.url:
-                self._say(f"dashboard: {dash.url}")
+            if dash.url:   # printed even with --quiet: the operator needs the address
+                print(f"dashboard: {dash.url}", file=self.progress or sys.stderr, flush=True)
         steps = RowBuffer(sinks)
         links = RowBuffer(sinks, n_cols=len(LINK_COLUMNS), capacity=16, link=True)
 
@@ -450,6 +455,7 @@ class Service:
         window = max(1, int(round(1.0 / NOMINAL_DT_S)))
         last_phase = ""
         valid_seen = {"inertia": (False,) * 3, "mass": False, "wind": (False,) * 3}
+        mass_seen: dict = {"ref": None, "prev": None, "moving": False}
         t_started_wall = None
         while True:
             if self.stop_requested:
@@ -491,9 +497,10 @@ class Service:
                     wall = pc() - (t_started_wall or wall_start)
                     phase = flight.phase(proc.tau_s)
                     if phase != last_phase:
-                        event(proc.t_s, phase, f"phase {phase} at flight time {proc.tau_s:.3f} s")
+                        event(proc.t_s, f"{phase}_started", f"phase {phase} at flight time {proc.tau_s:.3f} s")
                         last_phase = phase
                     self._note_validity(est, valid_seen, proc.t_s, event)
+                    self._note_mass_change(est, mass_seen, proc.t_s, event)
                     self._say(format_progress(proc.t_s, phase, est, cfg, proc.tau_s / wall if wall > 0 else None))
                     # link row: rate, rejects, latency percentiles over the last ~second of steps
                     n_rx, w_prev = link.counts["rx_messages"], prev_counts[1]
@@ -527,6 +534,7 @@ class Service:
                 if now_m >= next_sync:
                     next_sync = now_m + 1.0
                     steps.flush()
+                    links.flush()           # the live dashboard's link health, once a second
                     results.set_estimates(est.inertia_kg_m2, est.mass_kg, est.wind_torque_n_m, est.valid_dict(),
                                           extra=estimates_extra(proc, est))
 
@@ -543,6 +551,27 @@ class Service:
         cmd, filled = proc.on_sample_filtered(sample, armed, row)
         times.rows[2][i] = pc() - t2
         return cmd, filled
+
+    @staticmethod
+    def _note_mass_change(est: Estimates, seen: dict, t_s: float, event, rel: float = 0.03) -> None:
+        """"mass_changed" from the estimate alone (the service cannot know the truth): once the mass estimate
+        is valid, a move of more than ``rel`` (3 %) from its settled value is reported once; it settles
+        again when two checks (1 s apart) differ by less than rel/3."""
+        if not est.valid_mass or not math.isfinite(est.mass_kg):
+            return
+        m = est.mass_kg
+        ref, prev = seen["ref"], seen["prev"]
+        seen["prev"] = m
+        if ref is None:
+            seen["ref"] = m
+            return
+        if not seen["moving"] and abs(m - ref) > rel * abs(ref):
+            seen["moving"] = True
+            event(t_s, "mass_changed", f"mass estimate moved {ref:.4g} -> {m:.4g} kg "
+                                       f"({100 * (m - ref) / ref:+.1f} %): a mass change (detected by the estimator)")
+        elif seen["moving"] and abs(m - prev) < rel / 3 * abs(ref):
+            seen["moving"] = False
+            seen["ref"] = m
 
     @staticmethod
     def _note_validity(est: Estimates, seen: dict, t_s: float, event) -> None:

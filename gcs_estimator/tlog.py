@@ -17,12 +17,15 @@ _STAMP = struct.Struct(">Q")
 
 class TlogWriter:
     """Append-only .tlog writer, flushed at least every ``flush_interval_s`` while written to
-    (and whenever :meth:`maybe_flush` is called)."""
+    (and whenever :meth:`maybe_flush` is called).
+
+    Records are batched: one ``write`` per record or datagram into a 256 KiB user-space buffer (a
+    syscall only when it fills, ~every 1000 steps, or at the ≤ ``flush_interval_s`` flush)."""
 
     def __init__(self, path: str | Path, flush_interval_s: float = 1.0) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._f = open(self.path, "wb")
+        self._f = open(self.path, "wb", buffering=1 << 18)
         self._flush_interval_s = flush_interval_s
         self._next_flush = time.monotonic() + flush_interval_s
         self.records = 0
@@ -30,19 +33,16 @@ class TlogWriter:
     def write(self, msgbuf: bytes, t_unix_s: float | None = None) -> None:
         """One record. ``t_unix_s`` defaults to now."""
         t = time.time() if t_unix_s is None else t_unix_s
-        f = self._f
-        f.write(_STAMP.pack(int(t * 1e6)))
-        f.write(msgbuf)
+        self._f.write(_STAMP.pack(int(t * 1e6)) + msgbuf)
         self.records += 1
         self.maybe_flush()
 
     def write_many(self, msgbufs, t_unix_s: float) -> None:
         """Several records with one timestamp (the messages of one datagram)."""
+        if not msgbufs:
+            return
         stamp = _STAMP.pack(int(t_unix_s * 1e6))
-        f = self._f
-        for b in msgbufs:
-            f.write(stamp)
-            f.write(b)
+        self._f.write(stamp + stamp.join(msgbufs))
         self.records += len(msgbufs)
         self.maybe_flush()
 

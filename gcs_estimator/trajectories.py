@@ -109,9 +109,11 @@ class Eq22Excitation:
 
     def reference(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(η_d, η̇_d, η̈_d) at time t_s (rad, rad/s, rad/s²)."""
-        out = np.zeros((3, 3))
-        out[:, _axis_index(self.axis)] = paper_sine(t_s - self.start_s, self.amplitude_rad, self.omega_rad_s)
-        return out[0].copy(), out[1].copy(), out[2].copy()
+        j = _axis_index(self.axis)
+        v = paper_sine(t_s - self.start_s, self.amplitude_rad, self.omega_rad_s)
+        out = (np.zeros(3), np.zeros(3), np.zeros(3))
+        out[0][j], out[1][j], out[2][j] = v[0], v[1], v[2]
+        return out
 
 
 @dataclass(frozen=True)

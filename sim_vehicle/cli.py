@@ -50,6 +50,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="truth.json, truth.csv, vehicle.log (default sim_logs/<UTC timestamp>)")
     p.add_argument("--rate-hz", type=float, metavar="HZ",
                    help="control rate (overrides [sim].control_rate_hz)")
+    # optional: the truth into a Rerun recording (sim_vehicle/truth_rerun.py); rerun is imported only then
+    p.add_argument("--rerun-save", metavar="FILE",
+                   help="also log the truth (decimated, /truth/...) to this Rerun .rrd file")
+    p.add_argument("--rerun-connect", metavar="URL",
+                   help="also stream the truth to a Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+    p.add_argument("--rerun-recording-id", metavar="ID",
+                   help="Rerun recording id (the ground station's dashboard's, to share one recording)")
+    p.add_argument("--rerun-hz", type=float, default=25.0, metavar="HZ",
+                   help="truth sample rate in the Rerun recording (default 25)")
     return p
 
 
@@ -146,9 +155,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     started_utc = now.isoformat(timespec="milliseconds")
     log_dir = args.log_dir or os.path.join("sim_logs", now.strftime("%Y%m%dT%H%M%S.%fZ"))
     try:
-        truth = TruthWriter(log_dir)
+        if args.rerun_save or args.rerun_connect:
+            from .truth_rerun import RerunTruthWriter
+            truth = RerunTruthWriter(log_dir, cfg.vehicle.inertia_kg_m2, recording_id=args.rerun_recording_id,
+                                     save_path=args.rerun_save, connect_url=args.rerun_connect, hz=args.rerun_hz)
+        else:
+            truth = TruthWriter(log_dir)
     except OSError as e:
         return _error(f"--log-dir {log_dir!r}: {e.strerror or e}")
+    except (ImportError, ValueError) as e:
+        return _error(f"--rerun-*: {e}")
     log = _make_logger(log_dir)
     params = truth_params(cfg, scenario, args, started_utc)
     truth.write_params(params)

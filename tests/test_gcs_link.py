@@ -358,3 +358,124 @@ def test_iter_tlog_stops_at_a_truncated_record(tmp_path):
     got = [(t, m.get_type()) for t, m in iter_tlog(path)]
     assert got == [(1_700_000_000.0, "ATTITUDE"), (1_700_000_000.0, "LOCAL_POSITION_NED"),
                    (1_700_000_000.0, "ACTUATOR_OUTPUT_STATUS")]
+
+
+# --- fast paths against pymavlink ---------------------------------------------------------------
+def _random_messages(rng, mav):
+    """One of each type FastDecoder handles, random field values (some trailing zeros)."""
+    f = lambda: float(np.float32(rng.normal(0.0, 3.0)))                  # noqa: E731
+    act = [f() for _ in range(4)] + [0.0] * 28
+    return [
+        mav.heartbeat_encode(int(rng.integers(0, 30)), 12, int(rng.integers(0, 256)), int(rng.integers(0, 2**32)),
+                             4, 3),
+        mav.sys_status_encode(*[int(rng.integers(0, 1000)) for _ in range(5)], -1, -1, *[0] * 6),
+        mav.attitude_encode(int(rng.integers(0, 2**32)), f(), f(), f(), f(), f(), 0.0),
+        mav.local_position_ned_encode(int(rng.integers(0, 2**32)), f(), f(), f(), f(), f(), f()),
+        mav.actuator_output_status_encode(int(rng.integers(0, 2**63)), 4, act),
+        mav.highres_imu_encode(int(rng.integers(0, 2**63)), f(), f(), f(), f(), f(), f(), 0, 0, 0, 0, 0, 0, 0,
+                               63, 0),
+        mav.command_ack_encode(400, int(rng.integers(0, 5)), 0, 0, 255, 190),
+    ]
+
+
+def _same_message(a, b) -> bool:
+    da, db = dict(a.__dict__), dict(b.__dict__)
+    ha, hb = da.pop("_header"), db.pop("_header")
+    return type(a) is type(b) and da == db and ha.__dict__ == hb.__dict__
+
+
+def test_fast_decoder_gives_pymavlinks_messages():
+    """GIVEN random datagrams of the vehicle's message types (several frames each)
+    WHEN decoded by FastDecoder and by pymavlink's parse_buffer
+    THEN the message objects are identical (class, every field, header, raw frame, payload, crc);
+    and anything unusual (bad CRC, cut frame, junk, unknown type, signed, MAVLink 1) gives None."""
+    from gcs_estimator.link import FastDecoder
+
+    rng = np.random.default_rng(5)
+    tx = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    dec = FastDecoder()
+    for _ in range(300):
+        frames = []
+        for m in _random_messages(rng, tx):
+            frames.append(m.pack(tx))
+            tx.seq = (tx.seq + 1) & 0xFF
+        order = rng.permutation(len(frames))[: int(rng.integers(1, len(frames) + 1))]
+        data = b"".join(frames[i] for i in order)
+        rx = mavlink2.MAVLink(None)
+        rx.robust_parsing = True
+        want = rx.parse_buffer(data)
+        got = dec.decode(data)
+        assert got is not None and len(got) == len(want)
+        assert all(_same_message(g, w) for g, w in zip(got, want))
+    good = b"".join(m.pack(tx) for m in _random_messages(rng, tx)[2:4])
+    bad_crc = good[:-1] + bytes([good[-1] ^ 1])
+    unknown = tx.named_value_float_encode(1, b"x", 1.0).pack(tx)
+    assert dec.decode(bad_crc) is None
+    assert dec.decode(good[:-3]) is None
+    assert dec.decode(good + b"\x00junk") is None
+    assert dec.decode(unknown) is None
+    assert dec.decode(bytes([good[0], good[1], 1]) + good[3:]) is None          # signed flag
+    v1 = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    assert dec.decode(v1.attitude_encode(1, 0, 0, 0, 0, 0, 0).pack(v1, force_mavlink1=True)) is None
+
+
+def test_fast_framer_and_sent_commands_are_pymavlinks_bytes(pair):
+    """GIVEN random motor fractions and time stamps WHEN the link sends SET_ACTUATOR_CONTROL_TARGET and
+    NAMED_VALUE_FLOAT (struct-packed) THEN the bytes are exactly pymavlink's encode + pack with the
+    same sequence numbers."""
+    from gcs_estimator.link import FastFramer
+
+    rng = np.random.default_rng(6)
+    ref = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+    mine = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+    fr = FastFramer(mavlink2.MAVLink_set_actuator_control_target_message)
+    for k in range(2000):
+        c = [float(x) for x in rng.uniform(0.0, 1.0, 4)] + [0.0] * 4
+        if k % 50 == 0:
+            c = [0.0] * 8                                   # all-zero payload tail: at least one byte kept
+        t = int(rng.integers(0, 2**63)) if k % 3 else 0
+        want = ref.set_actuator_control_target_encode(t, 0, 1, 1, c).pack(ref)
+        ref.seq = (ref.seq + 1) & 0xFF
+        got = fr.frame(mine, fr.pack_payload(t, *c, 0, 1, 1))
+        assert got == want
+        assert mine.seq == ref.seq
+    # through the link, as the vehicle receives them
+    link, veh = pair
+    veh.send_step(1_000_000)
+    assert link.poll(1.0) == ACCEPTED
+    rx = mavlink2.MAVLink(None)
+    tx_ref = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+    link.mav.seq = tx_ref.seq = 17
+    u = [0.1, 0.2, 0.3, 0.4]
+    link.send_motor_fractions(u)
+    want = tx_ref.set_actuator_control_target_encode(1_000_000, 0, 1, 1, u + [0.0] * 4).pack(tx_ref)
+    tx_ref.seq += 1
+    link.publish_estimates({"est_ixx": 0.0181, "est_mass": math.nan}, force=True)
+    t_ms = None
+    got = []
+    deadline = time.monotonic() + 2.0
+    while len(got) < 3 and time.monotonic() < deadline:
+        try:
+            data, _ = veh.sock.recvfrom(65535)
+        except (BlockingIOError, socket.timeout):
+            continue
+        for m in rx.parse_buffer(data) or ():
+            if m.get_type() in ("SET_ACTUATOR_CONTROL_TARGET", "NAMED_VALUE_FLOAT"):
+                got.append(m)
+    assert bytes(got[0].get_msgbuf()) == want
+    t_ms = got[1].time_boot_ms
+    for m, (name, value) in zip(got[1:], (("est_ixx", 0.0181), ("est_mass", math.nan))):
+        w = tx_ref.named_value_float_encode(t_ms, name.encode(), value).pack(tx_ref)
+        tx_ref.seq += 1
+        assert bytes(m.get_msgbuf()) == w
+
+
+def test_link_public_fileno_and_has_pending(pair):
+    link, veh = pair
+    assert link.fileno() == link._sock.fileno()
+    assert not link.has_pending()
+    veh.send_step(1_000_000)
+    veh.send_step(1_004_000)
+    time.sleep(0.05)
+    assert link.poll(1.0) == ACCEPTED
+    assert link.has_pending() or link.poll(0.0) == ACCEPTED

@@ -133,3 +133,35 @@ def test_to_fractions_and_validation():
         mix_body([np.nan, 0, 0], 1.0, af)
     with pytest.raises(ValueError):
         Airframe(0.0, 6.0, 0.016)
+
+
+@pytest.mark.parametrize("af", AIRFRAMES + [Airframe(0.25, 6.0, 0.0)])
+def test_fast_mixer_equals_mix_info(af):
+    """GIVEN random τ_η (small to far beyond the motors), thrusts (0 to above 4 f_max) and attitudes
+    WHEN mixed by FastMixer (plain floats, the inverse computed once) and by mix_info
+    THEN the motor thrusts agree to rounding and the saturated flags are the same."""
+    from gcs_estimator.mixer import FastMixer, mix_info
+
+    rng = np.random.default_rng(7)
+    fm = FastMixer(af)
+    fmax = af.max_thrust_per_motor_n
+    if af.yaw_moment_per_thrust_m > 0.0:    # (k = 0: A is rank 3, no inverse; the yaw part is dropped)
+        np.testing.assert_allclose(fm.allocation_inverse @ fm.allocation, np.eye(4), atol=1e-12)
+    n_sat = 0
+    for _ in range(3000):
+        tau = rng.normal(0.0, 1.0, 3) * 10.0 ** rng.uniform(-3, 0.5)
+        thrust = rng.uniform(-1.0, 5.0) * fmax
+        eta = np.array([rng.uniform(-3, 3), rng.uniform(-1.2, 1.2), rng.uniform(-1.2, 1.2)])
+        ref = mix_info(tau, thrust, eta, af)
+        f, sat = fm.mix(tau, thrust, eta)
+        np.testing.assert_allclose(f, ref.motor_thrust_n, rtol=1e-12, atol=1e-12 * fmax)
+        assert sat == ref.saturated
+        n_sat += sat
+        out = np.empty(4)
+        assert fm.mix_fractions(tau, thrust, eta, out) == sat
+        np.testing.assert_allclose(out, ref.motor_thrust_n / fmax, rtol=1e-12, atol=1e-12)
+    assert 300 < n_sat < 2900           # both regimes were exercised
+    with pytest.raises(ValueError):
+        fm.mix([np.nan, 0.0, 0.0], 1.0, [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError):
+        fm.mix([0.0, 0.0, 0.0], 1.0, [0.0, np.pi / 2, 0.0])

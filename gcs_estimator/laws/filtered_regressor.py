@@ -20,6 +20,12 @@ right-hand side of the integrated model over [t_{k−1}, t_k] is the interval me
 taken as the trapezoid (x_k + x_{k−1})/2 (the applied motor thrusts are continuous, so this is
 second-order accurate), keeping both sides aligned to the same half-sample.
 
+Fast path (default, ``FilteredRegressor(..., fast=True)``): the same recursion on plain floats, with
+Z and Cc in closed form from one set of sines/cosines (:func:`bases_fast`). Cc needs no Christoffel
+symbols: since Σ_j C_ji η̇_j = ½ η̇ᵀ (∂M/∂η_i) η̇ and η̇ᵀ M(p) η̇ = Σ_k p_k ω_k²,
+Cc[i, k] = ω_k ∂ω_k/∂η_i (ψ does not enter W_η: row 0 is zero; ∂ω_1/∂φ = ω_2, ∂ω_2/∂φ = −ω_1).
+``fast=False`` runs the reference (generated-model) path; tests/test_law_fastpath.py checks the two agree.
+
 Pure class; no I/O.
 """
 from __future__ import annotations
@@ -31,7 +37,7 @@ import numpy as np
 from gcs_estimator.model import C as _C
 from gcs_estimator.model import W_eta as _W_eta
 
-__all__ = ["FilteredRegressor", "momentum_basis", "coriolis_transpose_basis"]
+__all__ = ["FilteredRegressor", "momentum_basis", "coriolis_transpose_basis", "bases_fast"]
 
 _E = np.eye(3)
 
@@ -49,13 +55,38 @@ def coriolis_transpose_basis(eta, eta_dot) -> np.ndarray:
     return np.column_stack([_C(eta, ed, _E[k]).T @ ed for k in range(3)])
 
 
-class FilteredRegressor:
-    """Streams (η, η̇, τ_η) samples into (Y_f, τ_f) with Y_f p = τ_f."""
+def bases_fast(eta, eta_dot) -> tuple[list[float], list[float]]:
+    """(Z, Cc) of :func:`momentum_basis` / :func:`coriolis_transpose_basis` as row-major lists of 9
+    floats, in closed form (see the module docstring)."""
+    theta, phi = float(eta[1]), float(eta[2])
+    psi_d, theta_d, phi_d = float(eta_dot[0]), float(eta_dot[1]), float(eta_dot[2])
+    st, ct, sp, cp = math.sin(theta), math.cos(theta), math.sin(phi), math.cos(phi)
+    ctsp, ctcp = ct * sp, ct * cp
+    w0 = -st * psi_d + phi_d
+    w1 = ctsp * psi_d + cp * theta_d
+    w2 = ctcp * psi_d - sp * theta_d
+    w12 = w1 * w2
+    stpd = st * psi_d
+    z = [-st * w0, ctsp * w1, ctcp * w2,
+         0.0, cp * w1, -sp * w2,
+         w0, 0.0, 0.0]
+    c = [0.0, 0.0, 0.0,
+         -ct * psi_d * w0, -sp * stpd * w1, -cp * stpd * w2,
+         0.0, w12, -w12]
+    return z, c
 
-    def __init__(self, bandwidth_rad_s: float) -> None:
+
+class FilteredRegressor:
+    """Streams (η, η̇, τ_η) samples into (Y_f, τ_f) with Y_f p = τ_f.
+
+    ``y_f`` / ``tau_f`` are new arrays each step; the fast path also keeps them as plain floats
+    (``y_f_list`` row-major 9, ``tau_f_list`` 3) for callers that compute on floats."""
+
+    def __init__(self, bandwidth_rad_s: float, fast: bool = True) -> None:
         if not (math.isfinite(bandwidth_rad_s) and bandwidth_rad_s > 0.0):
             raise ValueError(f"bandwidth_rad_s = {bandwidth_rad_s!r} must be finite and > 0")
         self.bandwidth_rad_s = float(bandwidth_rad_s)
+        self.fast = bool(fast)
         self.reset()
 
     def reset(self) -> None:
@@ -66,10 +97,15 @@ class FilteredRegressor:
         self._t_prev = None
         self.y_f = np.zeros((3, 3))
         self.tau_f = np.zeros(3)
+        self.y_f_list = [0.0] * 9
+        self.tau_f_list = [0.0] * 3
         self.age_s = 0.0         # time since the first sample (transient decays as e^{−a·age})
+        self._dt_key = None      # (dt, alpha, beta·½, a_d) of the last dt (constant in practice)
 
     def update(self, eta, eta_dot, tau_eta_n_m, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Add the sample at t_k; return (Y_f (3×3), τ_f (3,)) at t_k."""
+        if self.fast:
+            return self._update_fast(eta, eta_dot, tau_eta_n_m, dt_s)
         z = momentum_basis(eta, eta_dot)
         c = coriolis_transpose_basis(eta, eta_dot)
         tau = np.asarray(tau_eta_n_m, dtype=float).reshape(3)
@@ -90,5 +126,37 @@ class FilteredRegressor:
         self._c_prev, self._t_prev = c, tau
         self.y_f = a_d * (z - self._zf) - self._gf
         self.tau_f = self._tf.copy()
+        self.age_s += dt_s
+        return self.y_f, self.tau_f
+
+    def _update_fast(self, eta, eta_dot, tau_eta_n_m, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`update` on plain floats (same recursion, same operation order)."""
+        z, c = bases_fast(eta, eta_dot)
+        tau = [float(x) for x in tau_eta_n_m]
+        if len(tau) != 3:
+            raise ValueError(f"tau_eta_n_m must hold 3 values, got {len(tau)}")
+        if self._zf is None:
+            self._zf, self._gf, self._tf = z, c, tau
+            self._c_prev, self._t_prev = c, tau
+            yf = [-x for x in c]
+            self.y_f_list, self.tau_f_list = yf, list(tau)
+            self.y_f = np.array(yf).reshape(3, 3)
+            self.tau_f = np.array(tau)
+            return self.y_f, self.tau_f
+        key = self._dt_key
+        if key is None or key[0] != dt_s:
+            alpha = math.exp(-self.bandwidth_rad_s * dt_s)
+            beta = 1.0 - alpha
+            key = self._dt_key = (dt_s, alpha, beta, beta * 0.5, beta / (alpha * dt_s))
+        _, alpha, beta, hb, a_d = key
+        zf = [alpha * f + beta * x for f, x in zip(self._zf, z)]
+        gf = [alpha * f + hb * (x + xp) for f, x, xp in zip(self._gf, c, self._c_prev)]
+        tf = [alpha * f + hb * (x + xp) for f, x, xp in zip(self._tf, tau, self._t_prev)]
+        self._zf, self._gf, self._tf = zf, gf, tf
+        self._c_prev, self._t_prev = c, tau
+        yf = [a_d * (x - f) - g for x, f, g in zip(z, zf, gf)]
+        self.y_f_list, self.tau_f_list = yf, tf
+        self.y_f = np.array(yf).reshape(3, 3)
+        self.tau_f = np.array(tf)
         self.age_s += dt_s
         return self.y_f, self.tau_f

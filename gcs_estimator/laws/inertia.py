@@ -61,6 +61,7 @@ __all__ = [
     "LagAwareIdentifier",
     "InertiaAdaptiveController",
     "tau_eta_from_motor_thrusts",
+    "tau_eta_from_motor_thrusts_fast",
 ]
 
 # Row masks over (ψ, θ, φ): which generalized-torque rows are actuated and free of unmodelled torques.
@@ -191,6 +192,30 @@ def tau_eta_from_motor_thrusts(eta, motor_thrust_n, allocation: np.ndarray) -> n
     return tau_eta_from_tau_body(eta, wrench[1:])
 
 
+def _floats3(x) -> list[float]:
+    """A 3-vector as a list of Python floats."""
+    if isinstance(x, np.ndarray):
+        out = x.tolist()
+    else:
+        out = [float(v) for v in x]
+    if len(out) != 3:
+        raise ValueError(f"expected 3 values, got {len(out)}")
+    return out
+
+
+def tau_eta_from_motor_thrusts_fast(eta, motor_thrust_n, allocation_rows) -> np.ndarray:
+    """:func:`tau_eta_from_motor_thrusts` on plain floats; ``allocation_rows`` = A as nested lists
+    (``allocation.tolist()``, computed once). Same result up to rounding (tests/test_law_fastpath.py)."""
+    f = motor_thrust_n.tolist() if isinstance(motor_thrust_n, np.ndarray) else [float(v) for v in motor_thrust_n]
+    _, a1, a2, a3 = allocation_rows
+    tx = a1[0] * f[0] + a1[1] * f[1] + a1[2] * f[2] + a1[3] * f[3]
+    ty = a2[0] * f[0] + a2[1] * f[1] + a2[2] * f[2] + a2[3] * f[3]
+    tz = a3[0] * f[0] + a3[1] * f[1] + a3[2] * f[2] + a3[3] * f[3]
+    theta, phi = float(eta[1]), float(eta[2])
+    st, ct, sp, cp = math.sin(theta), math.cos(theta), math.sin(phi), math.cos(phi)
+    return np.array([-st * tx + ct * sp * ty + ct * cp * tz, cp * ty - sp * tz, tx])
+
+
 # --- eq. (11) ---------------------------------------------------------------------------
 class GradientInertiaLaw:
     """p̂̇ = Proj(Γ Yᵀ s − σ (p̂ − p̂₀) [+ Γ_f Y_fᵀ (τ_f − Y_f p̂)]), Euler-integrated."""
@@ -223,21 +248,29 @@ class GradientInertiaLaw:
 class LagAwareIdentifier:
     """RLS on Y_f p = τ_f built from the applied torque; exposes std and validity per parameter."""
 
-    def __init__(self, config: IdentifierConfig, p0_kg_m2, bounds: ParameterBox) -> None:
+    def __init__(self, config: IdentifierConfig, p0_kg_m2, bounds: ParameterBox, fast: bool = True) -> None:
         self.config = config
         self.bounds = bounds
+        self.fast = bool(fast)
         self.p_hat = project_point(np.asarray(_vec3(p0_kg_m2, "p0_kg_m2")), bounds)
         self._p = np.diag((config.initial_rel_std * np.abs(self.p_hat)) ** 2)
         self._p_max_trace = float(np.trace(self._p))
         self._r = config.residual_std_n_m ** 2
         self._rows = np.asarray(config.rows)
-        self.regressor = FilteredRegressor(config.bandwidth_rad_s)
+        self.regressor = FilteredRegressor(config.bandwidth_rad_s, fast=fast)
         self.excitation = ExcitationMonitor(ExcitationConfig(
             rel_std_threshold=config.rel_std_threshold,
             window_s=config.forgetting_time_s,
-        ))
+        ), fast=fast)
         self.learned_s = 0.0
         self.last_residual = np.zeros(int(self._rows.sum()))
+        # fast path state: p̂ and P as plain floats (P row-major 9); self.p_hat / self._p mirror them
+        self._idx = tuple(i for i in range(3) if config.rows[i])
+        self._p_list = self._p.ravel().tolist()
+        self._ph_list = self.p_hat.tolist()
+        self._lo = tuple(bounds.lower)
+        self._hi = tuple(bounds.upper)
+        self._forget_key = None
 
     def update(self, eta, eta_dot, tau_eta_applied_n_m, dt_s: float, learn: bool = True) -> np.ndarray:
         """Add the sample at t_k (η, η̇, applied τ_η); returns p̂ (kg m²).
@@ -247,6 +280,9 @@ class LagAwareIdentifier:
         """
         if not (math.isfinite(dt_s) and dt_s > 0.0):
             raise ValueError(f"dt_s = {dt_s!r} must be finite and > 0")
+        if self.fast:
+            self.update_fast(eta, eta_dot, tau_eta_applied_n_m, dt_s, learn)
+            return self.p_hat.copy()
         y_f, tau_f = self.regressor.update(eta, eta_dot, tau_eta_applied_n_m, dt_s)
         if not learn or self.regressor.age_s < self.config.warmup_s:
             return self.p_hat.copy()
@@ -272,13 +308,96 @@ class LagAwareIdentifier:
         self.learned_s += dt_s
         return self.p_hat.copy()
 
+    def update_fast(self, eta, eta_dot, tau_eta_applied_n_m, dt_s: float, learn: bool = True) -> None:
+        """:meth:`update` on plain floats (the same RLS step; the k×k inverse, k = used rows ≤ 3, in
+        closed form). p̂ lands in ``self.p_hat`` (a new array when it changes). dt_s already checked."""
+        reg = self.regressor
+        reg.update(eta, eta_dot, tau_eta_applied_n_m, dt_s)
+        if not learn or reg.age_s < self.config.warmup_s:
+            return
+        yl, tl = reg.y_f_list, reg.tau_f_list
+        ys = [yl[3 * i:3 * i + 3] for i in self._idx]
+        ts = [tl[i] for i in self._idx]
+        if not math.isfinite(sum(ts) + sum(map(sum, ys))):
+            if not (all(map(math.isfinite, ts)) and all(math.isfinite(x) for r in ys for x in r)):
+                return
+        p0, p1, p2 = self._ph_list
+        a00, a01, a02, a10, a11, a12, a20, a21, a22 = self._p_list
+        # e = τ_f − Y_f p̂;  py_j = P y_jᵀ (column j of P Yᵀ)
+        e = [t - (r[0] * p0 + r[1] * p1 + r[2] * p2) for r, t in zip(ys, ts)]
+        py = [(a00 * r0 + a01 * r1 + a02 * r2, a10 * r0 + a11 * r1 + a12 * r2, a20 * r0 + a21 * r1 + a22 * r2)
+              for r0, r1, r2 in ys]
+        rr = self._r
+        k = len(ys)
+        s = [[ys[j][0] * py[m][0] + ys[j][1] * py[m][1] + ys[j][2] * py[m][2] + (rr if j == m else 0.0)
+              for m in range(k)] for j in range(k)]
+        if k == 1:
+            si = [[1.0 / s[0][0]]]
+        elif k == 2:
+            (s00, s01), (s10, s11) = s
+            d = s00 * s11 - s01 * s10
+            si = [[s11 / d, -s01 / d], [-s10 / d, s00 / d]]
+        else:
+            (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = s
+            c00, c01, c02 = s11 * s22 - s12 * s21, s02 * s21 - s01 * s22, s01 * s12 - s02 * s11
+            c10, c11, c12 = s12 * s20 - s10 * s22, s00 * s22 - s02 * s20, s02 * s10 - s00 * s12
+            c20, c21, c22 = s10 * s21 - s11 * s20, s01 * s20 - s00 * s21, s00 * s11 - s01 * s10
+            d = s00 * c00 + s01 * c10 + s02 * c20
+            si = [[c00 / d, c01 / d, c02 / d], [c10 / d, c11 / d, c12 / d], [c20 / d, c21 / d, c22 / d]]
+        # K = P Yᵀ S⁻¹ (columns K_j), p̂ ← clip(p̂ + K e), P ← P − K (P Yᵀ)ᵀ, symmetrised
+        kc = []
+        for j in range(k):
+            c0 = c1 = c2 = 0.0
+            for m in range(k):
+                q, w = py[m], si[m][j]
+                c0 += q[0] * w
+                c1 += q[1] * w
+                c2 += q[2] * w
+            kc.append((c0, c1, c2))
+        lo, hi = self._lo, self._hi
+        d0 = d1 = d2 = 0.0
+        pn = [a00, a01, a02, a10, a11, a12, a20, a21, a22]
+        for kj, pj, ej in zip(kc, py, e):
+            d0 += kj[0] * ej
+            d1 += kj[1] * ej
+            d2 += kj[2] * ej
+            q0, q1, q2 = pj
+            for i in range(3):
+                ki, b = kj[i], 3 * i
+                pn[b] -= ki * q0
+                pn[b + 1] -= ki * q1
+                pn[b + 2] -= ki * q2
+        ph = [min(max(p0 + d0, lo[0]), hi[0]), min(max(p1 + d1, lo[1]), hi[1]), min(max(p2 + d2, lo[2]), hi[2])]
+        n01, n02, n12 = 0.5 * (pn[1] + pn[3]), 0.5 * (pn[2] + pn[6]), 0.5 * (pn[5] + pn[7])
+        pl = [pn[0], n01, n02, n01, pn[4], n12, n02, n12, pn[8]]
+        t_f = self.config.forgetting_time_s
+        if math.isfinite(t_f):
+            fk = self._forget_key
+            if fk is None or fk[0] != dt_s:
+                fk = self._forget_key = (dt_s, math.exp(-dt_s / t_f))
+            lam = fk[1]
+            # Forget only while P is below its prior: unexcited directions must not wind up.
+            if (pl[0] + pl[4] + pl[8]) / lam <= self._p_max_trace:
+                pl = [x / lam for x in pl]
+        q0, q1, q2 = ph
+        resid = [t - (r[0] * q0 + r[1] * q1 + r[2] * q2) for r, t in zip(ys, ts)]
+        self._ph_list, self._p_list = ph, pl
+        self.p_hat = np.array(ph)
+        self.last_residual = np.array(resid)
+        self.excitation.update_rows(ys, resid, dt_s)
+        self.learned_s += dt_s
+
+    def _p_matrix(self) -> np.ndarray:
+        return np.array(self._p_list).reshape(3, 3) if self.fast else self._p
+
     @property
     def covariance(self) -> np.ndarray:
         """RLS P rescaled to the observed residual variance and correlation (kg m²)²."""
+        p = self._p_matrix()
         scale = self.excitation.noise_scale()
         if not math.isfinite(scale):
-            return self._p.copy()
-        return self._p * (scale / self._r)
+            return p.copy()
+        return p * (scale / self._r)
 
     @property
     def std_kg_m2(self) -> np.ndarray:
@@ -303,14 +422,18 @@ class InertiaAdaptiveController:
     """
 
     def __init__(self, gains: TrackingGains, gradient: GradientLawConfig, identifier: IdentifierConfig,
-                 p0_kg_m2, bounds: ParameterBox, use: str = "identifier") -> None:
+                 p0_kg_m2, bounds: ParameterBox, use: str = "identifier", fast: bool = True) -> None:
         if use not in ("gradient", "identifier"):
             raise ValueError(f"use = {use!r}: expected 'gradient' or 'identifier'")
         self.gains = gains
         self.use = use
+        self.fast = bool(fast)
         self.gradient = GradientInertiaLaw(gradient, p0_kg_m2, bounds)
-        self.identifier = LagAwareIdentifier(identifier, p0_kg_m2, bounds)
+        self.identifier = LagAwareIdentifier(identifier, p0_kg_m2, bounds, fast=fast)
         self.last_terms: TrackingTerms | None = None
+        self._lam = tuple(float(x) for x in gains.lam_1_s)
+        self._kp = tuple(gains.kp_n_m_per_rad)
+        self._kd = tuple(gains.kd_n_m_s_per_rad)
 
     @property
     def p_hat(self) -> np.ndarray:
@@ -325,6 +448,8 @@ class InertiaAdaptiveController:
         sample (from the reported thrusts). ``adapt=False`` freezes both estimators (e.g. on the
         ground or before the excitation starts) while still controlling.
         """
+        if self.fast:
+            return self._update_fast(eta, eta_dot, reference, tau_eta_applied_n_m, dt_s, adapt)
         self.identifier.update(eta, eta_dot, tau_eta_applied_n_m, dt_s, learn=adapt)
         terms = tracking_terms(self.gains, eta, eta_dot, *reference)
         self.last_terms = terms
@@ -332,3 +457,32 @@ class InertiaAdaptiveController:
             gf = self.identifier.regressor
             self.gradient.update(terms, dt_s, gf.y_f, gf.tau_f, self.identifier.config.rows)
         return paper_torque(self.gains, terms, self.p_hat)
+
+    def _update_fast(self, eta, eta_dot, reference, tau_eta_applied_n_m, dt_s: float, adapt: bool) -> np.ndarray:
+        """:meth:`update` with the eq. (6)/(10) arithmetic on plain floats and one generated-model call
+        (Y); the gradient law gets the same TrackingTerms arrays as on the reference path."""
+        ident = self.identifier
+        if not (math.isfinite(dt_s) and dt_s > 0.0):
+            raise ValueError(f"dt_s = {dt_s!r} must be finite and > 0")
+        ident.update_fast(eta, eta_dot, tau_eta_applied_n_m, dt_s, learn=adapt)
+        eta_d, eta_dot_d, eta_ddot_d = reference
+        n = _floats3(eta)
+        nd = _floats3(eta_dot)
+        r0, r1, r2 = _floats3(eta_d), _floats3(eta_dot_d), _floats3(eta_ddot_d)
+        lam = self._lam
+        e = [r0[i] - n[i] for i in range(3)]
+        de = [r1[i] - nd[i] for i in range(3)]
+        u = [r2[i] + lam[i] * de[i] for i in range(3)]
+        v = [r1[i] + lam[i] * e[i] for i in range(3)]
+        s = [de[i] + lam[i] * e[i] for i in range(3)]
+        y = _Y(n, u, v, nd)
+        terms = TrackingTerms(np.array(e), np.array(de), np.array(u), np.array(v), np.array(s), y)
+        self.last_terms = terms
+        if adapt:
+            gf = ident.regressor
+            self.gradient.update(terms, dt_s, gf.y_f, gf.tau_f, ident.config.rows)
+        p0, p1, p2 = (self.gradient.p_hat if self.use == "gradient" else ident.p_hat).tolist()
+        kp, kd = self._kp, self._kd
+        yr = y.tolist()
+        return np.array([kp[i] * e[i] + kd[i] * de[i] + (yr[i][0] * p0 + yr[i][1] * p1 + yr[i][2] * p2)
+                         for i in range(3)])

@@ -38,7 +38,11 @@ equivalence with a prediction-error estimate, as in composite adaptation); befor
 valid (on the ground, first seconds of flight) it uses the eq. (13) gradient estimate; from the first
 valid identifier estimate on (latched) the control uses the identifier, and the gradient state is
 re-seeded with it (so the gradient law is not left integrating against a loop it does not drive).
-``estimator="gradient"`` is the paper's law alone.
+``estimator="gradient"`` is the paper's law alone (never re-seeded), the identifier running passively.
+So ``mass_gradient_kg`` is an independent run of eq. (13) only with ``estimator="gradient"``; with
+``"identifier"`` it is re-seeded from the identifier (and would not be the paper's method un-reseeded
+either: beside a loop it does not drive, m̂̇ = Γ Y_ξ s has no restoring term). gcs_estimator/flight.py
+records it as ``mass_paper`` only in the first case.
 
 Pure classes; arrays and dt_s in, arrays out; no I/O.
 """
@@ -131,17 +135,21 @@ class TakeoffSineReference:
 
     def __call__(self, t_s: float) -> np.ndarray:
         """(z_d m, ż_d m/s, z̈_d m/s²) at t_s."""
+        return np.array(self.values(t_s))
+
+    def values(self, t_s: float) -> tuple[float, float, float]:
+        """:meth:`__call__` as plain floats (the same operations, so the same values)."""
         t = float(t_s)
         h, T = self.hover_m, self.takeoff_s
         if t <= 0.0:
-            z = np.zeros(3)
+            z0 = z1 = z2 = 0.0
         elif t < T:
             x = t / T
-            z = np.array([h * x**3 * (10 - 15 * x + 6 * x * x),
-                          h * 30 * x * x * (1 - x) ** 2 / T,
-                          h * 60 * x * (1 - x) * (1 - 2 * x) / T**2])
+            z0 = h * x**3 * (10 - 15 * x + 6 * x * x)
+            z1 = h * 30 * x * x * (1 - x) ** 2 / T
+            z2 = h * 60 * x * (1 - x) * (1 - 2 * x) / T**2
         else:
-            z = np.array([h, 0.0, 0.0])
+            z0, z1, z2 = h, 0.0, 0.0
         tau = t - self.sine_start_s
         if tau > 0.0 and self.amplitude_m > 0.0:
             w = 2.0 * math.pi * self.frequency_hz
@@ -149,8 +157,10 @@ class TakeoffSineReference:
             e, de, dde = 1.0 - ex, 6.0 * tau**2 * ex, (12.0 * tau - 36.0 * tau**4) * ex
             sn, cs = math.sin(w * tau), math.cos(w * tau)
             A = self.amplitude_m
-            z += A * np.array([e * sn, de * sn + e * w * cs, dde * sn + 2 * de * w * cs - e * w * w * sn])
-        return z
+            z0 += A * (e * sn)
+            z1 += A * (de * sn + e * w * cs)
+            z2 += A * (dde * sn + 2 * de * w * cs - e * w * w * sn)
+        return z0, z1, z2
 
 
 # --- eq. (13) --------------------------------------------------------------------------------
@@ -168,7 +178,11 @@ class MassGradientLaw:
     def update(self, y_xi_m_s2: float, s_m_s: float, dt_s: float) -> float:
         """One Euler step with regressor Y_ξ = z̈_r + g (m/s²) and s (m/s); returns m̂ (kg)."""
         rate = self.gains.gamma_kg_s2_m2 * float(y_xi_m_s2) * float(s_m_s)
-        self.mass_kg = float(project_step([self.mass_kg], [rate], float(dt_s), self._box)[0])
+        # = project_step([m], [rate], dt, box) on floats: drop an outward rate on a bound, step, clip
+        m, lo, hi = self.mass_kg, self._box.lower[0], self._box.upper[0]
+        if (m <= lo and rate < 0.0) or (m >= hi and rate > 0.0):
+            rate = 0.0
+        self.mass_kg = min(max(m + float(dt_s) * rate, lo), hi)
         return self.mass_kg
 
 
@@ -216,7 +230,7 @@ class MassIdentifier:
         dt = float(dt_s)
         v = float(vz_up_m_s)
         theta, phi = float(eta[1]), float(eta[2])
-        f = float(np.sum(motor_thrust_n)) * math.cos(theta) * math.cos(phi)   # F_applied (N, vertical)
+        f = _sum4(motor_thrust_n) * math.cos(theta) * math.cos(phi)           # F_applied (N, vertical)
         a = 2.0 * math.pi * g.filter_hz
         alpha = math.exp(-a * dt)
         if not self._init:
@@ -242,13 +256,23 @@ class MassIdentifier:
             lam = math.exp(-dt / g.memory_s)
             err = y_n - phi_n * self.mass_kg                     # prediction error (kg)
             k = self.p * phi_n / (lam + phi_n * phi_n * self.p)
-            self.mass_kg = float(project_point([self.mass_kg + k * err], self._box)[0])
+            self.mass_kg = min(max(self.mass_kg + k * err, self._box.lower[0]), self._box.upper[0])   # clip
             self.p = min((1.0 - k * phi_n) * self.p / lam, g.p0)
             self.residual_var_kg2 = lam * self.residual_var_kg2 + (1.0 - lam) * err * err
             self.updating_s += dt
             n_corr = max(1.0, 2.0 / (a * dt))
             self._std = math.sqrt(self.p * self.residual_var_kg2 * n_corr) if self.updating_s > 0.2 else math.inf
         return np.array([self.mass_kg, self._std])
+
+
+def _sum4(x) -> float:
+    """float(np.sum(x)) for a short vector without the numpy call: numpy sums fewer than 8 elements
+    sequentially, so this is bit-identical (checked in tests/test_law_fastpath.py)."""
+    vals = x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
+    total = 0.0
+    for v in vals:
+        total += v
+    return total
 
 
 # --- eq. (12) with the estimators ------------------------------------------------------------

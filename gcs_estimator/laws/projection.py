@@ -42,14 +42,19 @@ class ParameterBox:
                 raise ValueError(f"ParameterBox[{i}]: need finite lower < upper, got [{a}, {b}]")
             if self.positive and not a > 0.0:
                 raise ValueError(f"ParameterBox[{i}].lower = {a} must be > 0 (inertia is positive)")
+        # read-only arrays of the bounds, built once (the projections run every control step)
+        for name, values in (("_lower_array", lo), ("_upper_array", hi)):
+            arr = np.array(values)
+            arr.flags.writeable = False
+            object.__setattr__(self, name, arr)
 
     @property
     def lower_array(self) -> np.ndarray:
-        return np.asarray(self.lower)
+        return self._lower_array
 
     @property
     def upper_array(self) -> np.ndarray:
-        return np.asarray(self.upper)
+        return self._upper_array
 
     def contains(self, p) -> bool:
         p = np.asarray(p, dtype=float)
@@ -66,7 +71,8 @@ def inertia_box_around(guess_kg_m2, factor: float = 5.0) -> ParameterBox:
 
 def project_point(p, box: ParameterBox) -> np.ndarray:
     """p ← clip(p, lower, upper)."""
-    return np.clip(np.asarray(p, dtype=float), box.lower_array, box.upper_array)
+    # = np.clip(p, lower, upper) (NaN propagates alike), without np.clip's Python-level dispatch
+    return np.minimum(np.maximum(np.asarray(p, dtype=float), box._lower_array), box._upper_array)
 
 
 def project_rate(p, p_dot, box: ParameterBox) -> np.ndarray:

@@ -1,0 +1,178 @@
+"""The per-step fast paths of the laws (plain floats, closed forms) against their reference (numpy /
+generated-model) implementations, on random inputs: they must agree to floating-point noise.
+
+Fast paths: laws/filtered_regressor.py (bases_fast, FilteredRegressor fast=True), laws/excitation.py
+(ExcitationMonitor.update_rows), laws/inertia.py (LagAwareIdentifier / InertiaAdaptiveController
+fast=True, tau_eta_from_motor_thrusts_fast), laws/mass.py (float clip/projection, _sum4,
+TakeoffSineReference.values). The mixer's is in tests/test_mixer.py, the link's in tests/test_gcs_link.py.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gcs_estimator.laws.excitation import ExcitationConfig, ExcitationMonitor
+from gcs_estimator.laws.filtered_regressor import (
+    FilteredRegressor,
+    bases_fast,
+    coriolis_transpose_basis,
+    momentum_basis,
+)
+from gcs_estimator.laws.inertia import (
+    ALL_ROWS,
+    PITCH_ROWS,
+    RIG_ROWS,
+    ROLL_ROWS,
+    GradientLawConfig,
+    IdentifierConfig,
+    InertiaAdaptiveController,
+    LagAwareIdentifier,
+    TrackingGains,
+    tau_eta_from_motor_thrusts,
+    tau_eta_from_motor_thrusts_fast,
+)
+from gcs_estimator.laws.mass import MassGradientLaw, AltitudeGains, TakeoffSineReference, _sum4
+from gcs_estimator.laws.projection import ParameterBox, inertia_box_around, project_step
+from gcs_estimator.mixer import Airframe, allocation_matrix
+
+RTOL = 1e-9
+
+
+def _state(rng, n):
+    """n random (η, η̇, τ) samples: attitudes within ±60° pitch, smooth-ish rates."""
+    eta = np.column_stack([rng.uniform(-3, 3, n), rng.uniform(-1.0, 1.0, n), rng.uniform(-1.2, 1.2, n)])
+    eta_dot = rng.normal(0.0, 2.0, (n, 3))
+    tau = rng.normal(0.0, 0.1, (n, 3))
+    return eta, eta_dot, tau
+
+
+def test_closed_form_bases_match_the_generated_model():
+    """GIVEN random attitudes and rates WHEN Z and Cc come from the closed forms
+    THEN they equal momentum_basis / coriolis_transpose_basis (generated M, C) to rounding."""
+    rng = np.random.default_rng(1)
+    eta, eta_dot, _ = _state(rng, 500)
+    for e, ed in zip(eta, eta_dot):
+        z, c = bases_fast(e, ed)
+        np.testing.assert_allclose(np.reshape(z, (3, 3)), momentum_basis(e, ed), rtol=1e-12, atol=1e-13)
+        np.testing.assert_allclose(np.reshape(c, (3, 3)), coriolis_transpose_basis(e, ed), rtol=1e-12, atol=1e-13)
+
+
+def test_filtered_regressor_fast_equals_reference():
+    rng = np.random.default_rng(2)
+    eta, eta_dot, tau = _state(rng, 800)
+    fast, ref = FilteredRegressor(10.0, fast=True), FilteredRegressor(10.0, fast=False)
+    for k, (e, ed, t) in enumerate(zip(eta, eta_dot, tau)):
+        dt = 0.002 if k % 7 else 0.004
+        yf, tf = fast.update(e, ed, t, dt)
+        yr, tr = ref.update(e, ed, t, dt)
+        np.testing.assert_allclose(yf, yr, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(tf, tr, rtol=1e-12, atol=0.0)
+        assert fast.age_s == ref.age_s
+        assert np.reshape(fast.y_f_list, (3, 3)).tolist() == fast.y_f.tolist()
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+@pytest.mark.parametrize("window_s", [math.inf, 0.5])
+def test_excitation_monitor_fast_equals_reference(k, window_s):
+    rng = np.random.default_rng(3 + k)
+    cfg = ExcitationConfig(window_s=window_s, min_samples=20)
+    fast, ref = ExcitationMonitor(cfg, fast=True), ExcitationMonitor(cfg, fast=False)
+    p = np.array([0.02, 0.03, 0.05])
+    for i in range(600):
+        y = rng.normal(0.0, 1.0, (k, 3))
+        e = rng.normal(0.0, 1e-3, k)
+        fast.update_rows(y.tolist(), e.tolist(), 0.002)
+        ref.update(y, e, 0.002)
+    np.testing.assert_allclose(fast.information_matrix(), ref.information_matrix(), rtol=RTOL)
+    np.testing.assert_allclose(fast.covariance(), ref.covariance(), rtol=1e-7, atol=0.0)
+    np.testing.assert_allclose(fast.std(), ref.std(), rtol=1e-7)
+    assert fast.residual_variance() == pytest.approx(ref.residual_variance(), rel=RTOL)
+    assert fast.correlation_inflation() == pytest.approx(ref.correlation_inflation(), rel=RTOL)
+    assert fast.min_eigenvalue() == pytest.approx(ref.min_eigenvalue(), rel=1e-7, abs=1e-9)
+    assert (fast.valid(p) == ref.valid(p)).all()
+    # the array form of update() on the fast monitor is the same as update_rows
+    other = ExcitationMonitor(cfg, fast=True)
+    other.update(np.ones((k, 3)), np.zeros(k), 0.002)
+    assert other.samples == 1
+
+
+@pytest.mark.parametrize("rows", [RIG_ROWS, PITCH_ROWS, ROLL_ROWS, ALL_ROWS])
+@pytest.mark.parametrize("forgetting_time_s", [math.inf, 5.0])
+def test_identifier_fast_equals_reference(rows, forgetting_time_s):
+    """GIVEN the same random sample stream WHEN both identifiers learn (with pauses) THEN p̂, P, the
+    residuals, the std and the validity agree to floating-point noise."""
+    rng = np.random.default_rng(10 + sum(rows))
+    p_true = np.array([0.018, 0.02, 0.035])
+    cfg = IdentifierConfig(rows=rows, forgetting_time_s=forgetting_time_s, warmup_s=0.05)
+    box = inertia_box_around([0.025, 0.025, 0.05], 5.0)
+    fast = LagAwareIdentifier(cfg, [0.025, 0.025, 0.05], box, fast=True)
+    ref = LagAwareIdentifier(cfg, [0.025, 0.025, 0.05], box, fast=False)
+    eta, eta_dot, _ = _state(rng, 1500)
+    eta[:, 1:] *= 0.3
+    for k in range(len(eta)):
+        tau = p_true * np.sin(0.01 * k + np.arange(3)) * 2.0 + rng.normal(0.0, 1e-3, 3)
+        learn = not (300 <= k < 400)
+        pf = fast.update(eta[k], eta_dot[k], tau, 0.002, learn=learn)
+        pr = ref.update(eta[k], eta_dot[k], tau, 0.002, learn=learn)
+        np.testing.assert_allclose(pf, pr, rtol=1e-6, err_msg=f"step {k}")   # RLS amplifies rounding early on
+    np.testing.assert_allclose(fast.covariance, ref.covariance, rtol=1e-6)
+    np.testing.assert_allclose(fast.std_kg_m2, ref.std_kg_m2, rtol=1e-6)
+    np.testing.assert_allclose(fast.last_residual, ref.last_residual, rtol=1e-5, atol=1e-12)
+    assert (fast.valid() == ref.valid()).all()
+    assert fast.learned_s == pytest.approx(ref.learned_s, rel=1e-12)
+
+
+@pytest.mark.parametrize("use", ["identifier", "gradient"])
+def test_controller_fast_equals_reference(use):
+    rng = np.random.default_rng(20)
+    box = inertia_box_around([0.025, 0.025, 0.05], 5.0)
+    args = (TrackingGains((1.5, 1.2, 1.1), (0.1, 0.12, 0.09)),
+            GradientLawConfig(gamma=(0.05,) * 3, gamma_f=(0.1, 0.1, 0.1), rows=RIG_ROWS),
+            IdentifierConfig(rows=RIG_ROWS, warmup_s=0.05), [0.025, 0.025, 0.05], box)
+    fast = InertiaAdaptiveController(*args, use=use, fast=True)
+    ref = InertiaAdaptiveController(*args, use=use, fast=False)
+    eta, eta_dot, tau = _state(rng, 1000)
+    eta[:, 1:] *= 0.3
+    for k in range(len(eta)):
+        r = (rng.normal(0, 0.2, 3), rng.normal(0, 0.5, 3), rng.normal(0, 2.0, 3))
+        adapt = k > 100
+        tf = fast.update(eta[k], eta_dot[k], r, tau[k], 0.002, adapt=adapt)
+        tr = ref.update(eta[k], eta_dot[k], r, tau[k], 0.002, adapt=adapt)
+        np.testing.assert_allclose(tf, tr, rtol=1e-8, atol=1e-12, err_msg=f"step {k}")
+        for name in ("eta_err", "eta_dot_err", "u", "v", "s", "y"):
+            np.testing.assert_array_equal(getattr(fast.last_terms, name), getattr(ref.last_terms, name))
+    np.testing.assert_allclose(fast.gradient.p_hat, ref.gradient.p_hat, rtol=1e-8)
+    np.testing.assert_allclose(fast.identifier.p_hat, ref.identifier.p_hat, rtol=1e-8)
+
+
+def test_applied_torque_fast_equals_reference():
+    rng = np.random.default_rng(30)
+    alloc = allocation_matrix(Airframe(0.25, 6.0, 0.016))
+    rows = alloc.tolist()
+    eta, _, _ = _state(rng, 500)
+    for e in eta:
+        f = rng.uniform(0.0, 6.0, 4)
+        np.testing.assert_allclose(tau_eta_from_motor_thrusts_fast(e, f, rows),
+                                   tau_eta_from_motor_thrusts(e, f, alloc), rtol=1e-12, atol=1e-15)
+
+
+def test_mass_float_paths_are_bit_identical():
+    """_sum4 = np.sum, the float projection = project_step, values() = __call__ (bit for bit)."""
+    rng = np.random.default_rng(40)
+    for _ in range(20000):
+        x = rng.uniform(0, 10, 4) * 10.0 ** rng.integers(-3, 3, 4)
+        assert _sum4(x) == float(np.sum(x))
+    gains = AltitudeGains(mass_min_kg=0.5, mass_max_kg=3.0)
+    law = MassGradientLaw(gains, 1.0)
+    box = ParameterBox((0.5,), (3.0,))
+    for _ in range(5000):
+        m = float(rng.choice([0.5, 3.0, rng.uniform(0.4, 3.1)]))
+        law.mass_kg = m
+        y, s, dt = rng.normal(9.8, 1.0), rng.normal(0.0, 5.0), 0.002
+        rate = gains.gamma_kg_s2_m2 * y * s
+        assert law.update(y, s, dt) == float(project_step([m], [rate], dt, box)[0])
+    ref = TakeoffSineReference(hover_m=1.0, takeoff_s=3.0, sine_start_s=6.0, amplitude_m=0.3, frequency_hz=0.2)
+    for t in np.linspace(-1.0, 30.0, 4001):
+        assert list(ref.values(t)) == ref(t).tolist()
