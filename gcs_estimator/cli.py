@@ -3,7 +3,7 @@
     gcs-estimator run --connect URL --experiment NAME_OR_FILE --out DIR [--lockstep] [--duration-s S]
                       [--dashboard[=spawn|web|off]] [--service-config FILE] [--quiet]
     gcs-estimator experiment NAME [--vehicle-config FILE] [--scenario FILE] --out DIR [--duration-s S]
-                      [--seed N] [--dashboard[=...]] [--service-config FILE] [--quiet]
+                      [--seed N] [--controller paper|ours] [--dashboard[=...]] [--service-config FILE] [--quiet]
     gcs-estimator replay FILE.tlog --experiment NAME_OR_FILE --out DIR [--service-config FILE] [--quiet]
 
 Exit codes: 0 when the run completed, 1 when it ended otherwise (link lost, interrupted, error; the
@@ -76,8 +76,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(r)
 
     e = sub.add_parser("experiment", help="start sim-vehicle (lockstep), fly NAME, compare with the truth; "
-                                          "NAME 'paper' runs the paper's five experiments")
+                                          "NAME 'paper' runs the paper's five experiments",
+                       description="Start sim-vehicle (lockstep), fly NAME, compare with the truth. Prints one "
+                                   "table: truth | the paper's law (eq.) | error % | ours | error % | valid | "
+                                   "timing; also DIR/summary.txt, DIR/summary.json. NAME 'paper' runs "
+                                   "pitch_inertia, roll_inertia, rig_inertia, mass_step, wind into DIR/NAME/.")
     e.add_argument("name", metavar="NAME", help="paper | an experiment name | a TOML file")
+    e.add_argument("--controller", choices=("paper", "ours"), default=None,
+                   help="who flies the loop being identified: 'paper' = the paper's gradient law (eq. 10-11 "
+                        "inertia / eq. 12-13 mass) with our identifier passive on the same flight; 'ours' = the "
+                        "experiment file as is (shipped: our lag-aware identifier; the paper column is then "
+                        "empty). Default: ours, paper for NAME 'paper'. Wind: the MRAC (eq. 14-18) either way")
     e.add_argument("--vehicle-config", metavar="FILE", help="vehicle TOML (default configs/vehicle.toml)")
     e.add_argument("--scenario", metavar="FILE", help="scenario TOML (default: the experiment's own)")
     e.add_argument("--duration-s", type=_positive, metavar="S", help="override the experiment's duration_s")

@@ -7,7 +7,7 @@ Sections and keys (every key is required; unknown sections/keys are errors):
 
 [airframe]  arm_length_m, max_thrust_per_motor_n, yaw_moment_per_thrust_m, motor_time_constant_s
 [link]      connect, link_lost_timeout_s, heartbeat_hz, dt_min_s, dt_max_s, ack_timeout_s,
-            command_retries, publish_hz
+            command_retries, publish_hz, lockstep_keepalive_s
 [filters]   attitude_noise_rad, gyro_noise_rad_s, accel_noise_m_s2, position_noise_m,
             velocity_noise_m_s, attitude_jerk_psd, vertical_jerk_psd, fuse_accel
 
@@ -65,6 +65,9 @@ class LinkConfig:
     ack_timeout_s: float = 0.5            # s, wait per COMMAND_LONG attempt, [0.01, 10]
     command_retries: int = 3              # extra COMMAND_LONG attempts after the first, [0, 20]
     publish_hz: float = 10.0              # Hz, NAMED_VALUE_FLOAT estimate publishing, [0.1, 100]
+    # s, re-send the last motor command when no new step arrives this long after it (a lost command
+    # or telemetry datagram in lockstep); 0 = off, else [0.001, 1]
+    lockstep_keepalive_s: float = 0.003
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,7 @@ _RANGES: dict[str, dict[str, tuple[str, float, float, bool]]] = {
         "ack_timeout_s": ("float", 0.01, 10.0, False),
         "command_retries": ("int", 0, 20, False),
         "publish_hz": ("float", 0.1, 100.0, False),
+        "lockstep_keepalive_s": ("float", 0.0, 1.0, False),
     },
     "filters": {
         "attitude_noise_rad": ("float", 0.0, 0.5, True),
@@ -172,6 +176,9 @@ def parse_service_config(data: Mapping[str, Any], source: str = "<config>") -> S
     if lk.dt_min_s >= lk.dt_max_s:
         raise ConfigError(f"{source}: [link] dt_min_s = {lk.dt_min_s!r}: must be below "
                           f"dt_max_s = {lk.dt_max_s!r}")
+    if 0.0 < lk.lockstep_keepalive_s < 1e-3:
+        raise ConfigError(f"{source}: [link] lockstep_keepalive_s = {lk.lockstep_keepalive_s!r}: "
+                          "must be 0 (off) or in [0.001, 1]")
     return ServiceConfig(**sections)
 
 

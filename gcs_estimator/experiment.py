@@ -18,8 +18,21 @@ When the experiment's ``rig_mode`` differs from the vehicle file's ``[rig] mode`
 on the default, educational vehicle), the vehicle is started from a copy with the mode replaced
 (DIR/vehicle/vehicle.toml): the same airframe, flown free.
 
+Who flies (``controller``): ``"ours"`` (the default for one experiment) flies the experiment file as it
+is (the shipped files: our lag-aware identifiers); ``"paper"`` flies the paper's gradient law in the loop
+being identified — ``[inertia] use = "gradient"`` (eq. 10–11) when the experiment reports an inertia,
+``[altitude] estimator = "gradient"`` (eq. 12–13) when it reports the mass — while our identifier runs
+passively on the same flight; the run's experiment.toml records what flew. Wind has one law (the MRAC,
+eq. 14–18 with corrected signs) either way.
+
 NAME ``paper`` runs pitch_inertia, roll_inertia, rig_inertia, mass_step and wind one after the other
-(into DIR/NAME/) and prints one table: estimate, truth, error %, wall time, vehicle time.
+(into DIR/NAME/), by default with ``controller = "paper"``, and prints one table (summary.py): truth,
+the paper's law, ours, their errors, validity, wall time, vehicle time; also DIR/summary.txt and
+DIR/summary.json (and DIR/comparison.txt, the same table).
+
+Progress: on a terminal the service's per-second progress line overwrites itself (``\r``); otherwise
+(a pipe, a file) one line per ~10 s of vehicle time and per phase change is printed
+(:class:`ProgressThrottle`). ``--quiet``: none.
 
 ``gcs_estimator`` never imports ``sim_vehicle``: the vehicle is a separate program found next to this
 Python (``sim-vehicle``), else ``python -m sim_vehicle``.
@@ -49,34 +62,22 @@ import numpy as np
 from .config import AirframeConfig, ConfigError, ServiceConfig, load_service_config
 from .experiment_config import (CONFIGS_DIR, ExperimentConfig, dump_toml, load_experiment_config,
                                 scenario_path, with_overrides)
+from .summary import ComparisonRow, ExperimentInfo, summary_dict
+from .summary import format_table as _format_summary_table
 
-__all__ = ["PAPER_EXPERIMENTS", "ExperimentResult", "ComparisonRow", "run_experiment", "run_paper",
-           "format_table", "main_experiment", "airframe_from_vehicle_file", "read_truth"]
+__all__ = ["PAPER_EXPERIMENTS", "CONTROLLERS", "ExperimentResult", "ComparisonRow", "run_experiment", "run_paper",
+           "format_table", "write_report", "controller_overrides", "main_experiment", "airframe_from_vehicle_file",
+           "read_truth", "ProgressThrottle"]
 
 PAPER_EXPERIMENTS = ("pitch_inertia", "roll_inertia", "rig_inertia", "mass_step", "wind")
 DEFAULT_VEHICLE = CONFIGS_DIR / "vehicle.toml"
 DEFAULT_SERVICE = CONFIGS_DIR / "service.toml"
 TRUTH_WAIT_S = 15.0
 VEHICLE_MARGIN_S = 60.0     # the vehicle's own --duration-s: the flight + this (a safety stop only)
+CONTROLLERS = ("paper", "ours")
+PROGRESS_EVERY_S = 10.0     # vehicle seconds between progress lines when not on a terminal
 _REPORT_LABEL = {"ixx": "Ixx (kg·m²)", "iyy": "Iyy (kg·m²)", "izz": "Izz (kg·m²)", "mass": "mass (kg)",
                  "wind_x": "wind τx (N·m)", "wind_y": "wind τy (N·m)", "wind_z": "wind τz (N·m)"}
-
-
-@dataclass(frozen=True)
-class ComparisonRow:
-    experiment: str
-    quantity: str           # label, e.g. "Iyy (kg·m²)" or "mass before step (kg)"
-    estimate: float
-    truth: float
-    valid: bool
-    wall_time_s: float
-    sim_time_s: float
-
-    @property
-    def error_pct(self) -> float:
-        if not (math.isfinite(self.estimate) and math.isfinite(self.truth)) or self.truth == 0.0:
-            return math.nan
-        return 100.0 * (self.estimate - self.truth) / abs(self.truth)
 
 
 @dataclass
@@ -94,6 +95,12 @@ class ExperimentResult:
     vehicle_exit: int | None = None
     summary: object = None   # service.RunSummary
     extra: dict = field(default_factory=dict)
+    controller: str = "ours"
+    flown: dict = field(default_factory=dict)
+
+    def info(self) -> ExperimentInfo:
+        return ExperimentInfo(self.name, self.status, self.reason, self.controller, self.flown,
+                              self.wall_time_s, self.sim_time_s, str(self.out_dir), self.extra)
 
 
 # --- vehicle file: geometry only ------------------------------------------------------------------
@@ -166,13 +173,49 @@ def _stop(proc: subprocess.Popen, timeout_s: float = 5.0) -> int:
     return proc.returncode
 
 
+# --- who flies --------------------------------------------------------------------------------------
+def controller_overrides(exp: ExperimentConfig, controller: str) -> dict:
+    """The experiment-file overrides that make ``controller`` fly (see the module docstring).
+
+    "ours": none (the file as it is). "paper": the paper's gradient law in the loop being identified:
+    ``inertia.use = "gradient"`` when an inertia is reported, ``altitude.estimator = "gradient"`` when
+    the mass is; the other loop and the wind MRAC (one law) are left as the file has them."""
+    if controller not in CONTROLLERS:
+        raise ConfigError(f"--controller {controller!r}: expected one of {', '.join(CONTROLLERS)}")
+    if controller == "ours":
+        return {}
+    report = set(exp.experiment.report)
+    ov = {}
+    if exp.inertia is not None and report & {"ixx", "iyy", "izz"}:
+        ov["inertia.use"] = "gradient"
+    if "mass" in report:
+        ov["altitude.estimator"] = "gradient"
+    return ov
+
+
+def flown_laws(exp: ExperimentConfig) -> dict:
+    """What flew each loop, for the table's summary.json."""
+    if exp.inertia is not None:
+        att = ("paper eq. 10–11 (gradient); ours passive" if exp.inertia.use == "gradient"
+               else "ours (eq. 10 + lag-aware identifier)")
+    else:
+        att = "MRAC eq. 14–18 (signs corrected)"
+    alt = ("paper eq. 12–13 (gradient); ours passive" if exp.altitude.estimator == "gradient"
+           else "ours (eq. 12 + lag-aware identifier)")
+    return {"attitude": att, "altitude": alt}
+
+
 # --- one experiment -------------------------------------------------------------------------------
 def prepare(name_or_file, vehicle_config=None, scenario=None, duration_s=None, service_config=None,
-            out_dir: Path | None = None) -> tuple[ExperimentConfig, ServiceConfig, Path, Path | None]:
+            out_dir: Path | None = None, controller: str = "ours"
+            ) -> tuple[ExperimentConfig, ServiceConfig, Path, Path | None]:
     """(experiment, service config for this airframe, vehicle file to start, scenario file)."""
     exp = load_experiment_config(name_or_file)
+    ov = controller_overrides(exp, controller)
     if duration_s is not None:
-        exp = with_overrides(exp, {"experiment.duration_s": float(duration_s)})
+        ov["experiment.duration_s"] = float(duration_s)
+    if ov:
+        exp = with_overrides(exp, ov)
     veh_path = Path(vehicle_config) if vehicle_config else DEFAULT_VEHICLE
     doc = _read_toml(veh_path, "vehicle config")
     svc = load_service_config(service_config or DEFAULT_SERVICE)
@@ -196,15 +239,18 @@ def prepare(name_or_file, vehicle_config=None, scenario=None, duration_s=None, s
 
 def run_experiment(name_or_file, out_dir, *, vehicle_config=None, scenario=None, duration_s=None, seed=None,
                    service_config=None, dashboard: str = "off", progress: TextIO | None = sys.stdout,
-                   vehicle_args: tuple[str, ...] = (), lockstep: bool = True) -> ExperimentResult:
+                   vehicle_args: tuple[str, ...] = (), lockstep: bool = True,
+                   controller: str = "ours") -> ExperimentResult:
     """Start sim-vehicle (lockstep; ``lockstep=False``: real time, e.g. for latency benches), fly the
-    experiment, stop the vehicle, compare with the truth."""
+    experiment with ``controller`` ("ours" | "paper", :func:`controller_overrides`), stop the vehicle,
+    compare with the truth."""
     from .service import Service
 
     t_begin = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    exp, svc, veh_path, scen = prepare(name_or_file, vehicle_config, scenario, duration_s, service_config, out)
+    exp, svc, veh_path, scen = prepare(name_or_file, vehicle_config, scenario, duration_s, service_config, out,
+                                       controller=controller)
     vdir = out / "vehicle"
     vdir.mkdir(parents=True, exist_ok=True)
     truth_file = vdir / "truth.json"
@@ -212,7 +258,8 @@ def run_experiment(name_or_file, out_dir, *, vehicle_config=None, scenario=None,
         truth_file.unlink()
     service = Service(exp, svc, out, dashboard=dashboard, progress=progress,
                       meta={"command": "experiment", "vehicle_config": str(veh_path),
-                            "scenario": str(scen) if scen else None})
+                            "scenario": str(scen) if scen else None, "controller": controller,
+                            "flown": flown_laws(exp)})
     port = service.local_address[1]
     args = [*sim_vehicle_command(), "--config", str(veh_path), "--gcs", f"udpout:127.0.0.1:{port}",
             "--lockstep" if lockstep else "--realtime",
@@ -251,7 +298,29 @@ def run_experiment(name_or_file, out_dir, *, vehicle_config=None, scenario=None,
     est = json.loads((out / "estimates.json").read_text(encoding="utf-8"))
     rows = comparison_rows(exp, est, truth, out, summary.wall_time_s, summary.sim_time_s)
     return ExperimentResult(exp.name, out, summary.status, summary.reason, rows, truth, est,
-                            summary.wall_time_s, summary.sim_time_s, time.perf_counter() - t_begin, code, summary)
+                            summary.wall_time_s, summary.sim_time_s, time.perf_counter() - t_begin, code, summary,
+                            extra=flight_safety(exp, out), controller=controller, flown=flown_laws(exp))
+
+
+def flight_safety(exp: ExperimentConfig, out: Path) -> dict:
+    """From timeseries.csv, after the take-off: % of steps with a motor command at 0 or at full thrust,
+    the lowest altitude (m, z up) and the largest tilt (deg) — did the vehicle fly safely?"""
+    try:
+        from .results import load_timeseries
+        ts = load_timeseries(out / "timeseries.csv")
+        t = ts["t_s"]
+        if t.size == 0:
+            return {}
+        air = t >= t[0] + exp.takeoff.takeoff_s
+        if not air.any():
+            return {}
+        cmd = np.stack([ts[f"cmd{k}_frac"][air] for k in range(1, 5)])
+        sat = np.any((cmd <= 1e-3) | (cmd >= 1.0 - 1e-3), axis=0)
+        tilt = np.degrees(np.maximum(np.abs(ts["theta_rad"][air]), np.abs(ts["phi_rad"][air])))
+        return {"cmd_saturated_pct": float(100.0 * sat.mean()), "min_z_up_m": float(np.min(ts["z_up_m"][air])),
+                "max_tilt_deg": float(np.max(tilt))}
+    except (OSError, ValueError, KeyError):
+        return {}
 
 
 TRUTH_RRD = "truth.rrd"
@@ -301,15 +370,20 @@ def comparison_rows(exp: ExperimentConfig, est: dict, truth: dict, out: Path, wa
     def num(x) -> float:
         return math.nan if x is None else float(x)
 
+    paper = est.get("paper_law") or {}
+    p_inertia = paper.get("inertia_kg_m2") or [None, None, None]
     for key in exp.experiment.report:
         if key in ("ixx", "iyy", "izz"):
             k = ("ixx", "iyy", "izz").index(key)
             rows.append(ComparisonRow(exp.name, _REPORT_LABEL[key], num(est["inertia_kg_m2"][k]),
-                                      truth["inertia_kg_m2"][k], est["valid"]["inertia_kg_m2"][k], wall_s, sim_s))
+                                      truth["inertia_kg_m2"][k], est["valid"]["inertia_kg_m2"][k], wall_s, sim_s,
+                                      paper=num(p_inertia[k]), law="11", key=key))
         elif key.startswith("wind"):
             k = "xyz".index(key[-1])
-            rows.append(ComparisonRow(exp.name, _REPORT_LABEL[key], num(est["wind_torque_n_m"][k]),
-                                      truth["wind_torque_n_m"][k], est["valid"]["wind_torque_n_m"][k], wall_s, sim_s))
+            w = num(est["wind_torque_n_m"][k])
+            rows.append(ComparisonRow(exp.name, _REPORT_LABEL[key], w,
+                                      truth["wind_torque_n_m"][k], est["valid"]["wind_torque_n_m"][k], wall_s, sim_s,
+                                      paper=w, law="14–18", key=key, one_law=True))
         elif key == "mass":
             m = truth["mass_kg"]
             t_end = t_start + sim_s
@@ -321,63 +395,156 @@ def comparison_rows(exp: ExperimentConfig, est: dict, truth: dict, out: Path, wa
                 for t_ev, _ in m[1:]:
                     i = int(np.searchsorted(ts["t_s"], t_ev)) - 1
                     if t_ev < t_end and i >= 0:
-                        rows.append(ComparisonRow(exp.name, f"mass before the step at {t_ev:g} s (kg)",
+                        mp = ts.get("mass_paper")
+                        rows.append(ComparisonRow(exp.name, "mass before step (kg)",
                                                   float(ts["mass_kg"][i]), _mass_at(truth, t_ev - 1e-6),
-                                                  True, wall_s, sim_s))
-                        label = "mass after the step (kg)"
+                                                  True, wall_s, sim_s,
+                                                  paper=float(mp[i]) if mp is not None else math.nan, law="13",
+                                                  key="mass_before_step", t_s=float(ts["t_s"][i])))
+                        label = "mass after step (kg)"
             rows.append(ComparisonRow(exp.name, label, num(est["mass_kg"]), _mass_at(truth, t_end),
-                                      est["valid"]["mass_kg"], wall_s, sim_s))
+                                      est["valid"]["mass_kg"], wall_s, sim_s,
+                                      paper=num(paper.get("mass_kg")), law="13", key="mass"))
     return rows
 
 
-def format_table(rows: list[ComparisonRow], results: list[ExperimentResult] | None = None) -> str:
-    head = f"{'experiment':<14s} {'quantity':<34s} {'estimate':>11s} {'truth':>11s} {'error %':>8s} " \
-           f"{'valid':>5s} {'wall s':>7s} {'sim s':>7s} {'× real':>6s}"
-    lines = [head, "-" * len(head)]
-    for r in rows:
-        rtf = r.sim_time_s / r.wall_time_s if r.wall_time_s > 0 else math.nan
-        err = f"{r.error_pct:+8.2f}" if math.isfinite(r.error_pct) else f"{'—':>8s}"
-        lines.append(f"{r.experiment:<14s} {r.quantity:<34s} {r.estimate:11.6g} {r.truth:11.6g} {err} "
-                     f"{'yes' if r.valid else 'no':>5s} {r.wall_time_s:7.1f} {r.sim_time_s:7.1f} {rtf:6.1f}")
-    for res in results or ():
-        if res.status != "completed":
-            lines.append(f"{res.name}: {res.status}: {res.reason}")
-    return "\n".join(lines)
+def format_table(rows: list[ComparisonRow], results: list[ExperimentResult] | None = None,
+                 total_wall_s: float | None = None) -> str:
+    """The estimate-vs-truth table (summary.format_table): truth | paper law | ours | valid | timing."""
+    return _format_summary_table(rows, [r.info() for r in results or ()], total_wall_s)
+
+
+def write_report(results: list[ExperimentResult], out_dir, total_wall_s: float | None = None) -> str:
+    """The table → DIR/summary.txt and DIR/comparison.txt, the numbers → DIR/summary.json. Returns the table."""
+    rows = [r for res in results for r in res.rows]
+    table = format_table(rows, results, total_wall_s)
+    out = Path(out_dir)
+    doc = summary_dict(rows, [r.info() for r in results], total_wall_s)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.txt").write_text(table + "\n", encoding="utf-8")
+        (out / "comparison.txt").write_text(table + "\n", encoding="utf-8")
+        (out / "summary.json").write_text(json.dumps(doc, indent=2, allow_nan=False, ensure_ascii=False) + "\n", encoding="utf-8")
+    except OSError:
+        pass
+    return table
+
+
+class ProgressThrottle:
+    """A text stream in front of the service's progress output (print(..., file=this)).
+
+    The service prints one progress line (``t=  12.0 s  phase  …``) per second of vehicle time. On a
+    terminal (``tty``) they overwrite one line (``\r``); otherwise one is kept per ``every_s`` of vehicle
+    time, at each phase change and the final one. Other lines pass through (``drop_detail``: indented
+    detail lines — the timing breakdown, which is in run.log — are dropped)."""
+
+    def __init__(self, stream: TextIO, *, tty: bool | None = None, every_s: float = PROGRESS_EVERY_S,
+                 drop_detail: bool = False) -> None:
+        self.stream = stream
+        self.tty = bool(getattr(stream, "isatty", lambda: False)()) if tty is None else tty
+        self.every_s = every_s
+        self.drop_detail = drop_detail
+        self._buf = ""
+        self._next_t = -math.inf
+        self._phase = None
+        self._open = False          # a \r line is showing (tty)
+
+    def write(self, text: str) -> int:
+        self._buf += text
+        while "\n" in self._buf:
+            line, self._buf = self._buf.split("\n", 1)
+            self._line(line)
+        return len(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def isatty(self) -> bool:
+        return self.tty
+
+    def close_line(self) -> None:
+        if self._open:
+            self.stream.write("\n")
+            self._open = False
+            self.stream.flush()
+
+    @staticmethod
+    def _parse(line: str) -> tuple[float, str] | None:
+        if not line.startswith("t="):
+            return None
+        parts = line[2:].split()
+        try:
+            return float(parts[0]), (parts[2] if len(parts) > 2 else "")
+        except (ValueError, IndexError):
+            return None
+
+    def _line(self, line: str) -> None:
+        p = self._parse(line)
+        if p is None:
+            if self.drop_detail and line.startswith("  "):
+                return
+            self.close_line()
+            self.stream.write(line + "\n")
+            return
+        t, phase = p
+        if self.tty:                    # one live line; the last line of each phase stays
+            if self._phase is not None and phase != self._phase:
+                self.close_line()
+            self.stream.write("\r" + line + "\x1b[K")
+            self._open = True
+            if phase == "final":
+                self.close_line()
+        elif phase != self._phase or phase == "final" or t >= self._next_t:
+            self.stream.write(line + "\n")
+            self._next_t = t + self.every_s
+        self._phase = phase
+
+
+def _progress_stream(stream: TextIO | None, paper_set: bool) -> TextIO | None:
+    if stream is None or isinstance(stream, ProgressThrottle):
+        return stream
+    return ProgressThrottle(stream, drop_detail=paper_set)
 
 
 def run_paper(out_dir, *, vehicle_config=None, duration_s=None, seed=None, service_config=None,
               dashboard: str = "off", progress: TextIO | None = sys.stdout,
-              names: tuple[str, ...] = PAPER_EXPERIMENTS) -> list[ExperimentResult]:
+              names: tuple[str, ...] = PAPER_EXPERIMENTS, controller: str = "paper") -> list[ExperimentResult]:
+    """Fly ``names`` (experiment names or files) one after the other into DIR/<stem>/."""
     out = Path(out_dir)
     results = []
     for name in names:
         if progress is not None:
-            print(f"=== {name} ===", file=progress, flush=True)
-        results.append(run_experiment(name, out / name, vehicle_config=vehicle_config, duration_s=duration_s,
-                                      seed=seed, service_config=service_config, dashboard=dashboard,
-                                      progress=progress))
+            if isinstance(progress, ProgressThrottle):
+                progress.close_line()
+            print(f"=== {Path(str(name)).stem} ({controller} in the loop) ===", file=progress, flush=True)
+        results.append(run_experiment(name, out / Path(str(name)).stem, vehicle_config=vehicle_config,
+                                      duration_s=duration_s, seed=seed, service_config=service_config,
+                                      dashboard=dashboard, progress=progress, controller=controller))
     return results
 
 
 def main_experiment(args) -> int:
-    progress = None if args.quiet else sys.stdout
-    if args.name == "paper":
+    t0 = time.perf_counter()
+    paper_set = args.name == "paper"
+    controller = getattr(args, "controller", None) or ("paper" if paper_set else "ours")
+    if controller not in CONTROLLERS:
+        raise ConfigError(f"--controller {controller!r}: expected one of {', '.join(CONTROLLERS)}")
+    progress = None if args.quiet else _progress_stream(sys.stdout, paper_set)
+    if paper_set:
         if args.scenario:
             raise ConfigError("--scenario: not with NAME 'paper' (each experiment brings its own scenario)")
         results = run_paper(args.out, vehicle_config=args.vehicle_config, duration_s=args.duration_s,
                             seed=args.seed, service_config=args.service_config, dashboard=args.dashboard,
-                            progress=progress)
+                            progress=progress, controller=controller)
     else:
         results = [run_experiment(args.name, args.out, vehicle_config=args.vehicle_config, scenario=args.scenario,
                                   duration_s=args.duration_s, seed=args.seed, service_config=args.service_config,
-                                  dashboard=args.dashboard, progress=progress)]
-    rows = [r for res in results for r in res.rows]
-    table = format_table(rows, results)
+                                  dashboard=args.dashboard, progress=progress, controller=controller)]
+    if isinstance(progress, ProgressThrottle):
+        progress.close_line()
+        print("", file=progress, flush=True)
+    table = write_report(results, args.out, time.perf_counter() - t0)
     print(table, flush=True)
-    try:
-        (Path(args.out) / "comparison.txt").write_text(table + "\n", encoding="utf-8")
-    except OSError:
-        pass
     return 0 if all(r.status == "completed" for r in results) else 1
 
 

@@ -21,6 +21,15 @@ Typical lockstep loop::
             if ev == ACCEPTED:   u = control(link.sample); link.send_motor_fractions(u)
             elif ev == REJECTED: link.send_motor_fractions(u_last)   # keep lockstep going
             elif ev == LINK_LOST: break                              # link.status_reason says why
+
+Lockstep keep-alive (bad links): after a motor command, if no new step (accepted, or rejected as
+unusable but new) arrives within ``cfg.lockstep_keepalive_s``, poll() re-sends the same command
+(same time_usec and fractions, new sequence number; ``counts["tx_keepalive"]``) and again every
+period until one does, at most KEEPALIVE_MAX_REPEATS times. A lost command is then answered at once; a lost telemetry datagram is
+recovered because the vehicle re-sends its pending step when it sees the command for the step it
+has already advanced past (sim_vehicle/link.py). Duplicate / out-of-order steps (re-sent or
+duplicated datagrams) are not new: answer them with :meth:`repeat_command` (rate-limited), never
+with a new command.
 """
 
 from __future__ import annotations
@@ -54,6 +63,8 @@ VEHICLE_SYSTEM_ID = 1
 VEHICLE_COMPONENT_ID = 1
 RCVBUF_BYTES = 4 * 1024 * 1024
 NAME_MAX_CHARS = 10            # NAMED_VALUE_FLOAT.name is char[10]
+KEEPALIVE_MAX_REPEATS = 8      # keep-alive copies of one command at most (then the vehicle's own re-send;
+                               # and a realtime vehicle's failsafe is not held off by a stale command)
 
 # poll() results (ACCEPTED / REJECTED re-exported from telemetry)
 TIMEOUT = NOT_A_STEP           # nothing completed a step before the timeout
@@ -61,7 +72,9 @@ LINK_LOST = 3                  # the link just went LOST (see status_reason)
 
 _MSG_ID_HEARTBEAT = 0
 _MSG_ID_COMMAND_ACK = 77
-_MSG_ID_BAD_DATA = -2
+_MSG_ID_BAD_DATA = mavlink2.MAVLINK_MSG_ID_BAD_DATA     # -1 (bad CRC, junk)
+_MSG_ID_UNKNOWN = mavlink2.MAVLINK_MSG_ID_UNKNOWN       # -2 (an id not in the dialect: CRC not checkable)
+_OLD_STEP = ("duplicate", "out_of_order")    # rejections of a step already heard (not a new one)
 
 __all__ = ["GcsLink", "LinkStatus", "LinkError", "CommandError", "TIMEOUT", "ACCEPTED",
            "REJECTED", "LINK_LOST", "FastDecoder", "FastFramer"]
@@ -221,7 +234,7 @@ class GcsLink:
         self.vehicle_address: tuple[str, int] | None = None
         self.vehicle_armed: bool | None = None        # from the vehicle's HEARTBEAT base_mode
         self.counts = {"rx_datagrams": 0, "rx_messages": 0, "rx_bad": 0, "rx_foreign": 0,
-                       "tx_messages": 0, "tx_errors": 0}
+                       "tx_messages": 0, "tx_errors": 0, "tx_keepalive": 0, "tx_repeat": 0}
         self._pending: collections.deque = collections.deque()
         self._rxbuf_size = 65535
         self._controls = [0.0] * 8
@@ -250,6 +263,13 @@ class GcsLink:
         self._next_hb = now
         self._publish_period = 1.0 / cfg.publish_hz
         self._next_publish = now
+        # lockstep keep-alive: the last motor command (time_usec, c0..c3), when it was last sent,
+        # and when to re-send it (inf: a new step arrived since, or keep-alive off)
+        self._ka_period = cfg.lockstep_keepalive_s
+        self._ka_due = math.inf
+        self._ka_left = 0
+        self._last_cmd: tuple | None = None
+        self._last_cmd_sent = -math.inf
 
     # --- lifecycle -------------------------------------------------------------------------
     @property
@@ -271,6 +291,14 @@ class GcsLink:
 
     def seconds_since_rx(self) -> float:
         return self._clock() - self._last_rx
+
+    def keepalive_wait_s(self) -> float:
+        """Seconds until poll() re-sends the last motor command (0 when due; inf when no keep-alive
+        is pending): a caller that waits on :meth:`fileno` itself should not wait longer."""
+        due = self._ka_due
+        if due == math.inf:
+            return math.inf
+        return max(due - self._clock(), 0.0)
 
     def close(self, disarm: bool = True) -> None:
         """Try once to disarm (if a vehicle was heard), then close the socket and the tlog."""
@@ -314,10 +342,14 @@ class GcsLink:
             now = clock()
             if self._housekeeping(now):
                 return LINK_LOST
+            if now >= self._ka_due:
+                self._keepalive(now)
             remaining = deadline - now
             if remaining <= 0.0:
                 return TIMEOUT
-            self._receive(min(remaining, self._next_event(now)))
+            wait = self._next_event(now)
+            ka = self._ka_due - now
+            self._receive(min(remaining, wait, ka if ka > 0.0 else 0.0))
 
     def _next_event(self, now: float) -> float:
         """Seconds until housekeeping has something to do (heartbeat due, link-lost check)."""
@@ -326,12 +358,37 @@ class GcsLink:
             wait = min(wait, self._last_rx + self.cfg.link_lost_timeout_s - now)
         return max(wait, 0.0) + 1e-4
 
+    def _keepalive(self, now: float) -> None:
+        """No new step since the last command for lockstep_keepalive_s: send it again."""
+        self._ka_left -= 1
+        self._ka_due = now + self._ka_period if self._ka_left > 0 else math.inf
+        if self._last_cmd is None or self.vehicle_address is None or self.status is not LinkStatus.CONNECTED:
+            return
+        self.counts["tx_keepalive"] += 1
+        self._send_command(*self._last_cmd)
+
+    def repeat_command(self) -> bool:
+        """Answer a duplicate / out-of-order step: re-send the last motor command (its own time_usec)
+        unless it went out less than ``lockstep_keepalive_s`` ago (then the keep-alive covers it, and a
+        duplicated datagram does not start a chain of duplicates). With the keep-alive off, always.
+        Returns True when sent."""
+        if self._last_cmd is None or self.vehicle_address is None:
+            return False
+        if self._clock() - self._last_cmd_sent < self._ka_period:
+            return False
+        self.counts["tx_repeat"] += 1
+        self._send_command(*self._last_cmd)
+        return True
+
     def _handle(self, msg) -> int:
         mid = msg._header.msgId   # not msg.id: HIGHRES_IMU has a field named "id"
         if mid == _MSG_ID_HEARTBEAT:
             self.vehicle_armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
             return NOT_A_STEP
-        return self.assembler.on_message(msg)
+        r = self.assembler.on_message(msg)
+        if r != NOT_A_STEP and (r == ACCEPTED or self.assembler.last_reject not in _OLD_STEP):
+            self._ka_due = math.inf      # a new step: the vehicle has our command; the caller answers it
+        return r
 
     def _receive(self, wait_s: float, sink: Callable | None = None) -> int:
         """Read every datagram available (waiting up to wait_s for the first one); parsed
@@ -380,7 +437,7 @@ class GcsLink:
         vehicle_heard = False
         push = self._pending.append if sink is None else sink
         for m in msgs:
-            if m._header.msgId == _MSG_ID_BAD_DATA:
+            if m._header.msgId < 0:      # BAD_DATA / UNKNOWN: counted, never logged (a tlog record is a frame)
                 c["rx_bad"] += 1
                 continue
             logged.append(m.get_msgbuf())
@@ -456,14 +513,23 @@ class GcsLink:
         t = self.assembler.last_imu_time_usec if time_usec is None else time_usec
         if self.vehicle_address is None:
             raise LinkError("no vehicle address yet (nothing heard from the vehicle)")
+        cmd = (max(t, 0), c[0], c[1], c[2], c[3])
+        self._last_cmd = cmd
+        self._send_command(*cmd)
+        if self._ka_period > 0.0:
+            self._ka_due = self._last_cmd_sent + self._ka_period
+            self._ka_left = KEEPALIVE_MAX_REPEATS
+
+    def _send_command(self, t: int, c0: float, c1: float, c2: float, c3: float) -> None:
         if self.mav.signing.sign_outgoing:
             self._send(self.mav.set_actuator_control_target_encode(
-                max(t, 0), 0, VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID, c))
-            return
-        # = set_actuator_control_target_encode(...).pack(mav), struct-packed (tests/test_gcs_link.py)
-        fr = _SET_ACTUATOR_CONTROL_TARGET
-        self._send_frame(fr.frame(self.mav, fr.pack_payload(max(t, 0), c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7],
-                                                            0, VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID)))
+                t, 0, VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID, [c0, c1, c2, c3, 0.0, 0.0, 0.0, 0.0]))
+        else:
+            # = set_actuator_control_target_encode(...).pack(mav), struct-packed (tests/test_gcs_link.py)
+            fr = _SET_ACTUATOR_CONTROL_TARGET
+            self._send_frame(fr.frame(self.mav, fr.pack_payload(t, c0, c1, c2, c3, 0.0, 0.0, 0.0, 0.0,
+                                                                0, VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID)))
+        self._last_cmd_sent = self._clock()
 
     def publish_estimates(self, values: Mapping[str, float], force: bool = False) -> bool:
         """NAMED_VALUE_FLOAT per entry (name <= 10 ASCII chars; NaN = not valid), at most

@@ -2,7 +2,9 @@
 
 Per accepted telemetry step (the link layer, link.py / telemetry.py, has already rejected
 duplicate, out-of-order, stale, incomplete and non-finite steps, and gives dt from the message
-timestamps):
+timestamps). A rejected new step is answered with the last command (lockstep goes on); a duplicate /
+out-of-order one only by the link's rate-limited repeat of the last command; the link's lockstep
+keep-alive re-sends the last command when no new step follows it (docs/service.md, "Bad links"):
 
     recv/parse  link.poll: datagram → MAVLink messages → one sample (NED/FRD)
     filter      filters.StateFilters: η, η̇ (attitude KF), z_up, v_z (vertical KF)
@@ -393,7 +395,8 @@ class Service:
             summary = times.summary()
             for line in StageTimes.format(summary):
                 event(t_last, "timing", line)
-            counts = {**link.counts, "rejected": {k: v for k, v in link.assembler.counts.items()}}
+            counts = {**link.counts, "rejected": {k: v for k, v in link.assembler.counts.items()},
+                      "partial_discarded": link.assembler.partial_discarded}
             extra = {**estimates_extra(proc, est), "status_detail": disarm_note,
                      "timing_us": {k: {kk: vv for kk, vv in v.items() if kk != "hist"} for k, v in summary.items()},
                      "link": counts, "wall_time_s": wall_end - wall_start}
@@ -466,7 +469,8 @@ class Service:
                 t_ready = t1 = t0
                 ev = ACCEPTED
             else:
-                adapter.wait_readable(0.1)
+                ka = link.keepalive_wait_s()          # do not sleep past a due lockstep keep-alive
+                adapter.wait_readable(0.1 if ka > 0.1 else ka)
                 t_ready = pc()
                 ev = link.poll(0.05)
                 t1 = pc()
@@ -519,7 +523,10 @@ class Service:
                     prev_counts = (n_rx, now)
             elif ev == REJECTED:
                 if link.vehicle_address is not None:
-                    link.send_motor_fractions(proc.cmd)       # keep lockstep going with the last command
+                    if link.assembler.last_reject in ("duplicate", "out_of_order"):
+                        link.repeat_command()     # an old step (re-sent / duplicated): the last command again
+                    else:
+                        link.send_motor_fractions(proc.cmd)   # a new, unusable step: keep lockstep going
             elif ev == LINK_LOST:
                 return "link_lost", link.status_reason, t_started_wall or wall_start, pc()
             # wall-clock ticks: results sync, estimates publishing

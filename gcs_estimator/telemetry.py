@@ -26,6 +26,9 @@ Rejections (never reach the math), counted per reason in ``counts``:
   non_finite   any NaN/inf in the assembled sample
   incomplete   ATTITUDE, LOCAL_POSITION_NED or ACTUATOR_OUTPUT_STATUS missing since the
                previous HIGHRES_IMU
+A part that arrives a second time before a HIGHRES_IMU means the step it began lost its IMU
+(a lost or corrupt frame): the partial step is dropped (``partial_discarded``) and assembly starts
+again with that part, so a sample never mixes two steps' messages.
 """
 
 from __future__ import annotations
@@ -86,6 +89,7 @@ class TelemetryAssembler:
         self.last_imu_time_usec: int = -1         # last HIGHRES_IMU heard, accepted or not
         self.counts: dict[str, int] = {"accepted": 0, **{r: 0 for r in REJECT_REASONS}}
         self.last_reject: str = ""
+        self.partial_discarded = 0                # partial steps dropped (a part repeated before an IMU)
         self._ref_usec: int | None = None         # chain reference (last accepted)
         self._have = 0
 
@@ -100,14 +104,23 @@ class TelemetryAssembler:
         if mid == MSG_ID_HIGHRES_IMU:
             return self._end_step(msg)
         if mid == MSG_ID_ATTITUDE:
+            bit = _HAVE_ATT
             w[3:9] = (msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
-            self._have |= _HAVE_ATT
         elif mid == MSG_ID_LOCAL_POSITION_NED:
+            bit = _HAVE_POS
             w[15:21] = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
-            self._have |= _HAVE_POS
         elif mid == MSG_ID_ACTUATOR_OUTPUT_STATUS:
+            bit = _HAVE_ACT
             w[21:25] = msg.actuator[:N_MOTORS]
-            self._have |= _HAVE_ACT
+        else:
+            return NOT_A_STEP
+        if self._have & bit:
+            # A part seen twice before a HIGHRES_IMU: the previous step's IMU was lost (or
+            # corrupt). Its other parts belong to another step: start this step afresh.
+            self._have = bit
+            self.partial_discarded += 1
+        else:
+            self._have |= bit
         return NOT_A_STEP
 
     def _reject(self, reason: str) -> int:

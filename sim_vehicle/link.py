@@ -13,6 +13,9 @@ scenario, sensors) never sees a socket, a clock or a non-finite command. Contrac
   are unused and not checked: PX4 uses NaN there for "unused").
 * Lockstep: the next step runs only on the command whose time_usec equals the last HIGHRES_IMU
   time_usec; while waiting, the pending step (with a heartbeat) is re-sent every 0.25 s wall.
+  A command for the step just advanced past (a ground station repeating its last command because
+  our step never reached it) makes us re-send the pending step's datagram at once, at most once
+  per LOCKSTEP_NUDGE_MIN_S wall (``lockstep_nudges``); the command itself is still stale.
 * Realtime: steps on absolute perf_counter deadlines, the latest command applies; armed and
   no valid command for command_timeout_s (counted from the last command or from arming) ->
   zero thrust + STATUSTEXT "failsafe: no command for X s" until the next valid command.
@@ -39,6 +42,8 @@ from .udp import UdpEndpoint
 from .world import World
 
 LOCKSTEP_RESEND_S = 0.25        # wall s between re-sends of the pending step while waiting
+LOCKSTEP_NUDGE_MIN_S = 0.001    # wall s since the pending step was sent before a repeated
+                                # command for the previous step re-sends it (duplicates do not)
 COUNTER_LOG_PERIOD_S = 10.0     # wall s between counter lines in the log
 REALTIME_MAX_LAG_S = 0.1        # wall s behind schedule before the schedule is reset
 _LATENESS_WINDOW = 1 << 16      # realtime: the last 65536 step latenesses are kept for stats
@@ -95,7 +100,7 @@ class LinkCounters:
                  "misaddressed", "actuator_nonfinite", "actuator_wrong_group",
                  "actuator_stale", "actuator_accepted", "commands_unsupported",
                  "commands_denied", "commands_accepted", "other_messages", "tx_datagrams",
-                 "lockstep_resends", "realtime_overruns", "failsafes")
+                 "lockstep_resends", "lockstep_nudges", "realtime_overruns", "failsafes")
 
     def __init__(self) -> None:
         for k in self.__slots__:
@@ -157,6 +162,8 @@ class VehicleLink:
         self._zero = [0.0, 0.0, 0.0, 0.0]
         self._fmax = world.max_thrust_n
         self._go = False                         # lockstep: the pending step's command arrived
+        self._prev_time_usec = -1                # lockstep: time_usec of the step before the pending one
+        self._last_step_dgram = b""              # the pending step's datagram, as sent
         self._last_cmd_wall = None               # realtime failsafe reference
         self.failsafe = False
         self._last_hb_sec = -1
@@ -279,6 +286,7 @@ class VehicleLink:
     # --- one control step --------------------------------------------------------------
     def _advance(self) -> None:
         w = self.world
+        self._prev_time_usec = w.time_usec
         if self.armed and not self.failsafe:
             f = self._fmax
             c = self.cmd_frac
@@ -310,9 +318,23 @@ class VehicleLink:
                     mavlink2.MAV_SEVERITY_CRITICAL,
                     f"failsafe: no command for {self.command_timeout_s:g} s"))
         parts.append(enc.step(w.time_usec, w.att, w.pos_vel, w.actuator_0_1, w.accel_gyro))
-        self.ep.send(b"".join(parts) if len(parts) > 1 else parts[0])
+        data = b"".join(parts) if len(parts) > 1 else parts[0]
+        self._last_step_dgram = data
+        self.ep.send(data)
         self.counters.tx_datagrams += 1
         self._last_tx_wall = self.clock()
+
+    def _nudge(self) -> None:
+        """Lockstep: the ground station answered the previous step again, so it has not heard the
+        pending one: send the pending step's datagram again, byte for byte (the receiver drops it as
+        a duplicate if it did hear it after all)."""
+        now = self.clock()
+        if now - self._last_tx_wall < LOCKSTEP_NUDGE_MIN_S:
+            return              # it has just gone out: a duplicated / late command, not a request
+        self.counters.lockstep_nudges += 1
+        self.ep.send(self._last_step_dgram)
+        self.counters.tx_datagrams += 1
+        self._last_tx_wall = now
 
     # --- input -------------------------------------------------------------------------
     def _handle_datagram(self, data) -> None:
@@ -369,6 +391,8 @@ class VehicleLink:
         if self.lockstep:
             if m.time_usec != self.world.time_usec or self._go:
                 c.actuator_stale += 1
+                if m.time_usec == self._prev_time_usec and not self._go:
+                    self._nudge()
                 return
             self._go = True
         else:

@@ -354,8 +354,11 @@ def test_realtime_failsafe_after_command_timeout(tmp_path, port):
         # not before the timeout (5 ms slack: clock reads on two sides of a loopback hop);
         # at most 0.5 s late on a loaded 2-core machine
         assert timeout_s - 0.005 <= waited <= timeout_s + 0.5, waited
-        # motor lag 15 ms: 0.2 s later the applied thrust is e^-13 of what it was
-        gcs.recv_until(lambda m: False, 0.2)
+        # motor lag 15 ms: 0.2 s of vehicle time later the applied thrust is e^-13 of what it
+        # was (vehicle time, not wall time: a loaded machine may stall the realtime vehicle)
+        v_fs = gcs.imu_times[-1]
+        assert gcs.recv_until(lambda m: m.get_type() == "HIGHRES_IMU"
+                              and m.time_usec >= v_fs + 200_000, 5.0) is not None
         last = gcs.steps[max(gcs.steps)]["ACTUATOR_OUTPUT_STATUS"].actuator[:4]
         assert max(last) < 1e-4
         # vehicle time keeps pace with the wall clock (absolute deadlines; a stall shorter

@@ -1,0 +1,284 @@
+"""Issue 4: the pair converges through packet loss, delay/reordering, duplication and corruption.
+
+tests/udp_impair.py is a seeded relay between `sim-vehicle` (lockstep) and the service (in-process).
+GIVEN 5 % loss, 2 % duplication, 1 % corruption and 5 % of the datagrams delayed by up to 4 ms, each
+way, WHEN the shortened pitch_inertia experiment (tests/test_service_e2e.py) flies through it, THEN
+Iyy is within the identification tolerance (2 %), every impairment shows in the counters of the side
+that received it, no step reaches the laws twice, the wall time stays within 4x a clean run through
+the same relay (the lockstep keep-alive: without it, each lost datagram would cost the vehicle's 0.25 s
+re-send, ~50x), and the log replays to the same estimates.
+"""
+from __future__ import annotations
+
+import json
+import socket
+import struct
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from gcs_estimator import telemetry as tm
+from gcs_estimator.config import LinkConfig
+from gcs_estimator.experiment import prepare, read_truth
+from gcs_estimator.config import load_service_config
+from gcs_estimator.experiment_config import load_experiment_config
+from gcs_estimator.link import ACCEPTED, KEEPALIVE_MAX_REPEATS, REJECTED, TIMEOUT, GcsLink
+from gcs_estimator.replay import replay
+from gcs_estimator.tlog import iter_tlog
+from gcs_estimator.results import load_timeseries
+from gcs_estimator.service import Service
+from netutil import REPO_ROOT, free_udp_port, start_sim_vehicle, stop_process, wait_for
+from test_service_e2e import short_experiment
+from udp_impair import Impairment, ImpairRelay, start_relay_process
+
+DEFAULT = REPO_ROOT / "configs" / "vehicle.toml"
+BAD = Impairment(loss=0.05, dup=0.02, corrupt=0.01, delay_prob=0.05, delay_max_s=0.004)
+RELAY_SEED = 4
+
+
+# --- the relay itself ------------------------------------------------------------------------------
+def _through_relay(seed: int, n: int = 400) -> dict:
+    """n numbered datagrams vehicle → relay → echo server → relay → vehicle; the relay's counters."""
+    echo = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    echo.bind(("127.0.0.1", 0))
+    echo.settimeout(0.05)
+    veh = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    veh.bind(("127.0.0.1", 0))
+    veh.settimeout(0.05)
+    relay = ImpairRelay(echo.getsockname()[1], up=BAD, down=BAD, seed=seed, max_duration_s=20.0)
+    got_back = []
+    with relay:
+        for k in range(n):
+            veh.sendto(struct.pack("<I", k) * 8, ("127.0.0.1", relay.listen_port))
+            try:
+                while True:              # echo whatever reached the "service"
+                    data, addr = echo.recvfrom(100)
+                    echo.sendto(data, addr)
+                    echo.settimeout(0.0005)
+            except (socket.timeout, BlockingIOError):
+                echo.settimeout(0.05)
+            try:
+                while True:
+                    got_back.append(veh.recvfrom(100)[0])
+                    veh.settimeout(0.0)
+            except (socket.timeout, BlockingIOError):
+                veh.settimeout(0.05)
+        time.sleep(0.05)
+        stats = relay.stop()
+    echo.close()
+    veh.close()
+    stats["returned"] = len(got_back)
+    return stats
+
+
+@pytest.mark.timeout(30)
+def test_relay_impairs_each_way_seeded_and_bounded():
+    a = _through_relay(seed=1)
+    for d in ("up", "down"):
+        c = a[d]
+        assert c["received"] > 300
+        assert c["dropped"] > 0 and c["duplicated"] > 0 and c["corrupted"] > 0 and c["delayed"] > 0
+        assert c["sent"] == c["received"] - c["dropped"] + c["duplicated"]
+        assert 0.01 < c["dropped"] / c["received"] < 0.10
+    assert a["stop_reason"] == "stopped"
+    # the decisions are a function of the seed and the datagram sequence
+    b = _through_relay(seed=1)
+    assert {k: a["up"][k] for k in ("received", "dropped", "duplicated", "corrupted", "delayed")} == \
+           {k: b["up"][k] for k in ("received", "dropped", "duplicated", "corrupted", "delayed")}
+    # bounded: it stops by itself
+    r = ImpairRelay(free_udp_port(), max_duration_s=0.2).start()
+    r._thread.join(3.0)
+    assert not r._thread.is_alive() and "max_duration_s" in r.stop_reason
+
+
+# --- the pieces of the recovery --------------------------------------------------------------------
+def _step_msgs(mav, t_us: int, roll: float = 0.1) -> list[bytes]:
+    out = []
+    for m in (mav.attitude_encode(t_us // 1000, roll, 0.0, 0.0, 0.0, 0.0, 0.0),
+              mav.local_position_ned_encode(t_us // 1000, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0),
+              mav.actuator_output_status_encode(t_us, 4, [0.5] * 32),
+              mav.highres_imu_encode(t_us, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0, 0, 0, 0, 0, 0, 0, 63, 0)):
+        out.append(m.pack(mav))
+        mav.seq = (mav.seq + 1) & 0xFF
+    return out
+
+
+def test_a_lost_step_part_never_mixes_two_steps():
+    """GIVEN step 1's HIGHRES_IMU lost and step 2's ATTITUDE lost, THEN step 2 is rejected (incomplete),
+    never assembled with step 1's ATTITUDE."""
+    mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    parse = mavlink2.MAVLink(None)
+    a = tm.TelemetryAssembler()
+    feed = lambda bufs: [a.on_message(m) for b in bufs for m in parse.parse_buffer(b)]
+    assert feed(_step_msgs(mav, 1_000_000))[-1] == tm.ACCEPTED
+    feed(_step_msgs(mav, 1_004_000, roll=0.4)[:3])                     # its IMU lost
+    assert feed(_step_msgs(mav, 1_008_000)[1:])[-1] == tm.REJECTED      # its ATTITUDE lost
+    assert a.last_reject == "incomplete" and a.partial_discarded == 1
+    # a re-send of step 2 (whole) is a duplicate: the service answered the incomplete one already
+    assert feed(_step_msgs(mav, 1_008_000))[-1] == tm.REJECTED and a.last_reject == "duplicate"
+    assert a.counts["accepted"] == 1
+
+
+@pytest.mark.timeout(30)
+def test_keepalive_resends_the_last_command_until_a_new_step():
+    cfg = LinkConfig(connect="udpin:127.0.0.1:0", lockstep_keepalive_s=0.01)
+    link = GcsLink(cfg)
+    veh = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    veh.bind(("127.0.0.1", 0))
+    veh.settimeout(0.5)
+    mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    rx = mavlink2.MAVLink(None)
+    try:
+        veh.sendto(b"".join(_step_msgs(mav, 2_000_000)), link.local_address)
+        assert link.poll(1.0) == ACCEPTED
+        link.send_motor_fractions([0.1, 0.2, 0.3, 0.4])
+        # no new step: the same command (same time_usec, fractions) again every ~10 ms
+        assert link.poll(0.055) == TIMEOUT
+        cmds = []
+        veh.settimeout(0.05)
+        try:
+            while True:
+                for m in rx.parse_buffer(veh.recvfrom(1000)[0]) or ():
+                    if m.get_type() == "SET_ACTUATOR_CONTROL_TARGET":
+                        cmds.append(m)
+        except socket.timeout:
+            pass
+        assert 4 <= len(cmds) <= 7, len(cmds)
+        assert {m.time_usec for m in cmds} == {2_000_000}
+        assert all(np.allclose(m.controls[:4], [0.1, 0.2, 0.3, 0.4]) for m in cmds)
+        assert link.counts["tx_keepalive"] == len(cmds) - 1
+        # bounded: at most KEEPALIVE_MAX_REPEATS copies of one command
+        assert link.poll(0.1) == TIMEOUT
+        assert link.counts["tx_keepalive"] == KEEPALIVE_MAX_REPEATS
+        # a duplicate of the answered step is answered with the last command, but not within the
+        # keep-alive period of the last copy (a duplicated datagram does not start a chain)
+        link.send_motor_fractions([0.1, 0.2, 0.3, 0.4])
+        veh.sendto(b"".join(_step_msgs(mav, 2_000_000)), link.local_address)
+        assert link.poll(1.0) == REJECTED and link.assembler.last_reject == "duplicate"
+        assert not link.repeat_command()
+        time.sleep(0.012)
+        assert link.repeat_command() and link.counts["tx_repeat"] == 1
+        # a new step stops the keep-alive
+        veh.sendto(b"".join(_step_msgs(mav, 2_004_000)), link.local_address)
+        while link.poll(1.0) != ACCEPTED:
+            pass
+        assert link.keepalive_wait_s() == float("inf")
+    finally:
+        link.close(disarm=False)
+        veh.close()
+
+
+@pytest.mark.timeout(30)
+def test_vehicle_resends_its_pending_step_on_a_repeated_previous_command(tmp_path):
+    """GIVEN the vehicle advanced past step 0, WHEN the command for step 0 comes again (the ground
+    station never heard step 1), THEN the vehicle sends step 1's datagram again, byte for byte, at once."""
+    port = free_udp_port()
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", port))
+    gcs.settimeout(5.0)
+    sim = start_sim_vehicle(DEFAULT, port=port, lockstep=True, log_dir=tmp_path)
+    mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+    rx = mavlink2.MAVLink(None)
+
+    def cmd(t_us, addr):
+        gcs.sendto(mav.set_actuator_control_target_encode(t_us, 0, 1, 1, [0.0] * 8).pack(mav), addr)
+
+    def imu_time(data):
+        return [m.time_usec for m in rx.parse_buffer(data) or () if m.get_type() == "HIGHRES_IMU"]
+
+    try:
+        data, addr = gcs.recvfrom(65535)
+        assert imu_time(data) == [0]
+        cmd(0, addr)
+        step1, _ = gcs.recvfrom(65535)
+        assert imu_time(step1) == [4000]
+        time.sleep(0.01)
+        t0 = time.monotonic()
+        cmd(0, addr)
+        again, _ = gcs.recvfrom(65535)
+        assert time.monotonic() - t0 < 0.2          # not the 0.25 s periodic re-send
+        assert again == step1
+    finally:
+        gcs.close()
+        assert stop_process(sim) == 0
+    c = json.loads((tmp_path / "truth.json").read_text())["run"]["link_counters"]
+    assert c["lockstep_nudges"] == 1 and c["actuator_stale"] == 1 and c["actuator_accepted"] == 1
+
+
+# --- end to end ------------------------------------------------------------------------------------
+def _fly(tmp_path: Path, exp_file: Path, imp: Impairment | None):
+    out = tmp_path / "out"
+    exp, svc, veh_path, scen = prepare(exp_file, DEFAULT, None, None, None, out)
+    service = Service(exp, svc, out, progress=None, connect_timeout_s=20.0)
+    relay = None
+    if imp is None:
+        target = service.local_address[1]
+    else:
+        target = free_udp_port()
+        relay = start_relay_process(service.local_address[1], target, tmp_path / "relay.json", seed=RELAY_SEED,
+                                    imp=imp, max_duration_s=90.0)
+    sim = start_sim_vehicle(veh_path, scen, port=target, lockstep=True, log_dir=out / "vehicle")
+    relay_stats = {}
+    try:
+        assert wait_for(lambda: (out / "vehicle" / "truth.json").exists(), 15.0), "vehicle wrote no truth.json"
+        summary = service.run()
+    finally:
+        if service.link.status.value != "closed":
+            service.link.close(disarm=False)
+        stop_process(sim)
+        if relay is not None:
+            relay_stats = relay.stop()
+    truth = read_truth(out / "vehicle" / "truth.json")
+    veh_counters = json.loads((out / "vehicle" / "truth.json").read_text())["run"]["link_counters"]
+    est = json.loads((out / "estimates.json").read_text())
+    return summary, est, truth, veh_counters, relay_stats, out
+
+
+@pytest.mark.timeout(120)
+def test_pitch_inertia_converges_through_a_bad_link(tmp_path):
+    exp_file = short_experiment(tmp_path, "pitch_inertia")
+    # the clean run goes through the relay too (no impairment): the ratio is the impairments' cost,
+    # not the extra hop's (the relay alone adds ~30 % on loopback)
+    clean, e0, truth, v0, _, _ = _fly(tmp_path / "clean", exp_file, Impairment())
+    bad, e1, _, v1, relay, out = _fly(tmp_path / "bad", exp_file, BAD)
+    true_iyy = truth["inertia_kg_m2"][1]
+    err0 = (e0["inertia_kg_m2"][1] - true_iyy) / true_iyy
+    err1 = (e1["inertia_kg_m2"][1] - true_iyy) / true_iyy
+    g = e1["link"]
+    print(f"\nclean: {clean.wall_time_s:.2f} s wall, {clean.steps} steps, Iyy err {100 * err0:+.3f} %")
+    print(f"bad:   {bad.wall_time_s:.2f} s wall, {bad.steps} steps, Iyy err {100 * err1:+.3f} % "
+          f"({bad.wall_time_s / clean.wall_time_s:.2f}x clean)")
+    print(f"relay up {relay['up']}\nrelay down {relay['down']}")
+    print(f"gcs: {g}")
+    print(f"vehicle: " + " ".join(f"{k}={v1[k]}" for k in ("rx_datagrams", "bad_data", "truncated", "actuator_stale",
+                                                          "actuator_accepted", "lockstep_resends", "lockstep_nudges")))
+    assert clean.status == "completed" and bad.status == "completed", bad.reason
+    assert e1["valid"]["inertia_kg_m2"][1] is True
+    assert abs(err1) < 0.02
+    # the relay did its job, each way
+    for d in ("up", "down"):
+        assert relay[d]["dropped"] > 0 and relay[d]["duplicated"] > 0 and relay[d]["corrupted"] > 0
+    # ... and each side saw it: the ground station (telemetry) ...
+    rej = g["rejected"]
+    assert rej["duplicate"] > 0 and g["rx_bad"] > 0 and g["tx_keepalive"] > 0
+    assert rej["accepted"] >= bad.steps
+    # ... the vehicle (commands): corrupt frames, duplicated / repeated commands, re-sent steps
+    assert v1["bad_data"] + v1["truncated"] > 0 and v1["actuator_stale"] > 0 and v1["lockstep_nudges"] > 0
+    # no step reached the laws twice: strictly increasing vehicle time, one row per law step
+    ts = load_timeseries(out / "timeseries.csv")
+    assert np.all(np.diff(ts["t_s"]) > 0)
+    # the keep-alive, not the vehicle's 0.25 s re-send, kept it going: no stall of 0.2 s during the flight
+    t_end_us = round(ts["t_s"][-1] * 1e6)
+    arrivals = [t for t, m in iter_tlog(out / "telemetry.tlog")
+                if m.get_srcSystem() == 1 and m.get_type() == "HIGHRES_IMU" and m.time_usec <= t_end_us]
+    assert len(arrivals) >= bad.steps and np.diff(arrivals).max() < 0.2
+    assert bad.wall_time_s < 4.0 * clean.wall_time_s
+    # the log of the bad link replays to the same estimates (the rejection rules see the same messages)
+    again = replay(out / "telemetry.tlog", load_experiment_config(out / "experiment.toml"),
+                   load_service_config(out / "service.toml"), tmp_path / "replay", progress=None)
+    assert again.status == "completed"
+    np.testing.assert_allclose(again.estimates.inertia_kg_m2, e1["inertia_kg_m2"], rtol=1e-12)
+    assert again.rejects == e1["link"]["rejected"]
