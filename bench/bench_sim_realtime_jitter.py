@@ -80,6 +80,27 @@ def run_case(rate_hz: float, seconds: float, log_root: str) -> tuple[dict, np.nd
     return run["realtime_step_lateness"], np.abs(inter - 1.0 / rate_hz)
 
 
+def bare_loop_lateness(rate_hz: float, seconds: float) -> np.ndarray:
+    """Baseline: an empty Python loop on absolute deadlines, same sleep strategy, no vehicle.
+    Whatever lateness it shows is the machine's (scheduler, VM steal), not the simulator's."""
+    period = 1.0 / rate_hz
+    n = int(seconds * rate_hz)
+    late = np.empty(n)
+    nxt = time.perf_counter() + period
+    for i in range(n):
+        while True:
+            now = time.perf_counter()
+            if now >= nxt:
+                break
+            if nxt - now > 3e-4:
+                time.sleep(nxt - now - 2e-4)
+        late[i] = now - nxt
+        nxt += period
+        if now - nxt > 0.1:  # same catch-up rule as the vehicle
+            nxt = now + period
+    return late
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=4.0)
@@ -96,6 +117,11 @@ def main() -> None:
                   f"p50 {np.percentile(dev, 50) * us:6.1f} us"
                   f"  p99 {np.percentile(dev, 99) * us:6.1f} us  max {dev.max() * us:7.1f} us"
                   f"  (period {us / rate:.0f} us)")
+            base = bare_loop_lateness(rate, args.seconds)
+            print(f"  {'':6s}     bare loop baseline lateness: p50 {np.percentile(base, 50) * us:6.1f} us"
+                  f"  p99 {np.percentile(base, 99) * us:6.1f} us  max {base.max() * us:7.1f} us"
+                  f"  -> vehicle p99 / baseline p99 = "
+                  f"{lat['p99_s'] / max(np.percentile(base, 99), 1e-9):.2f}")
 
 
 if __name__ == "__main__":
