@@ -39,7 +39,10 @@ import uuid
 import weakref
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Self
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # typing.Self is 3.11+; the project supports 3.10
+    from typing_extensions import Self
 
 import numpy as np
 import pyarrow as pa

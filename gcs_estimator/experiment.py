@@ -508,10 +508,14 @@ def _progress_stream(stream: TextIO | None, paper_set: bool) -> TextIO | None:
 
 def run_paper(out_dir, *, vehicle_config=None, duration_s=None, seed=None, service_config=None,
               dashboard: str = "off", progress: TextIO | None = sys.stdout,
-              names: tuple[str, ...] = PAPER_EXPERIMENTS, controller: str = "paper") -> list[ExperimentResult]:
-    """Fly ``names`` (experiment names or files) one after the other into DIR/<stem>/."""
+              names: tuple[str, ...] = PAPER_EXPERIMENTS, controller: str = "paper",
+              results: list | None = None) -> list[ExperimentResult]:
+    """Fly ``names`` (experiment names or files) one after the other into DIR/<stem>/.
+
+    Results are appended to ``results`` as each flight ends (so a caller keeps the finished ones
+    if a later one raises); an interrupted flight (Ctrl-C) ends the set."""
     out = Path(out_dir)
-    results = []
+    results = [] if results is None else results
     for name in names:
         if progress is not None:
             if isinstance(progress, ProgressThrottle):
@@ -520,6 +524,8 @@ def run_paper(out_dir, *, vehicle_config=None, duration_s=None, seed=None, servi
         results.append(run_experiment(name, out / Path(str(name)).stem, vehicle_config=vehicle_config,
                                       duration_s=duration_s, seed=seed, service_config=service_config,
                                       dashboard=dashboard, progress=progress, controller=controller))
+        if results[-1].status == "interrupted":
+            break
     return results
 
 
@@ -530,21 +536,26 @@ def main_experiment(args) -> int:
     if controller not in CONTROLLERS:
         raise ConfigError(f"--controller {controller!r}: expected one of {', '.join(CONTROLLERS)}")
     progress = None if args.quiet else _progress_stream(sys.stdout, paper_set)
-    if paper_set:
-        if args.scenario:
-            raise ConfigError("--scenario: not with NAME 'paper' (each experiment brings its own scenario)")
-        results = run_paper(args.out, vehicle_config=args.vehicle_config, duration_s=args.duration_s,
-                            seed=args.seed, service_config=args.service_config, dashboard=args.dashboard,
-                            progress=progress, controller=controller)
-    else:
-        results = [run_experiment(args.name, args.out, vehicle_config=args.vehicle_config, scenario=args.scenario,
-                                  duration_s=args.duration_s, seed=args.seed, service_config=args.service_config,
-                                  dashboard=args.dashboard, progress=progress, controller=controller)]
-    if isinstance(progress, ProgressThrottle):
-        progress.close_line()
-        print("", file=progress, flush=True)
-    table = write_report(results, args.out, time.perf_counter() - t0)
-    print(table, flush=True)
+    if paper_set and args.scenario:
+        raise ConfigError("--scenario: not with NAME 'paper' (each experiment brings its own scenario)")
+    results: list[ExperimentResult] = []
+    try:
+        if paper_set:
+            run_paper(args.out, vehicle_config=args.vehicle_config, duration_s=args.duration_s,
+                      seed=args.seed, service_config=args.service_config, dashboard=args.dashboard,
+                      progress=progress, controller=controller, results=results)
+        else:
+            results.append(run_experiment(args.name, args.out, vehicle_config=args.vehicle_config,
+                                          scenario=args.scenario, duration_s=args.duration_s, seed=args.seed,
+                                          service_config=args.service_config, dashboard=args.dashboard,
+                                          progress=progress, controller=controller))
+    finally:  # the finished experiments' table survives a Ctrl-C or a crash in a later one
+        if results:
+            if isinstance(progress, ProgressThrottle):
+                progress.close_line()
+                print("", file=progress, flush=True)
+            table = write_report(results, args.out, time.perf_counter() - t0)
+            print(table, flush=True)
     return 0 if all(r.status == "completed" for r in results) else 1
 
 

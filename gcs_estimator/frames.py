@@ -20,8 +20,9 @@ import math
 
 import numpy as np
 
+from .model.rotations import COS_THETA_MIN  # one gimbal-lock threshold for filters, laws and mixer
+
 G_M_S2 = 9.80665          # standard gravity, m/s^2
-COS_THETA_MIN = 1e-6      # |cos θ| below this: W_η treated as singular (θ within ~0.06 mdeg of ±90°)
 
 
 def _check_cos_theta(c_theta: float, theta: float) -> None:

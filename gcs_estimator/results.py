@@ -318,7 +318,9 @@ class RunResults:
             inertia = np.array([r[COL[c]] for c in _INERTIA_COLS])
             wind = np.array([r[COL[c]] for c in _WIND_COLS])
             mass = float(r[COL["mass_kg"]])
-            v_i, v_m, v_w = self._service_valid or ([True] * 3, True, [True] * 3)
+            # Until the service has judged the excitation, nothing is valid: a row holds the
+            # identifier's current value, which starts at the initial guess.
+            v_i, v_m, v_w = self._service_valid or ([False] * 3, False, [False] * 3)
             doc = estimates_document(inertia, mass, wind, v_i, v_m, v_w, *self._row_std())
             doc["t_s"] = _finite_or_none(r[COL["t_s"]])
             doc["source"] = "timeseries"

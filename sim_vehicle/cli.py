@@ -28,8 +28,16 @@ PROG = "sim-vehicle"
 DEFAULT_GCS = "udpout:127.0.0.1:14550"
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse errors as one line naming what was wrong (no usage block), exit 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        print(f"{PROG}: error: {' '.join(str(message).split())}", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _OneLineParser(
         prog=PROG, description="Simulated quad-rotor speaking MAVLink 2 over UDP.")
     p.add_argument("--config", required=True, metavar="FILE",
                    help="vehicle TOML (configs/vehicle.toml documents every key)")

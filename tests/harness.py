@@ -14,8 +14,9 @@ Per control step k (t_k = k / control_rate_hz), exactly like the lockstep link:
 Truth (mass, wind, inertia, state) is recorded in the :class:`Trace` for the tests; the controller only
 ever sees the ``Meas``. With ``noise=False`` the Meas is the exact state (same conversions).
 
-Random streams: ``numpy.random.SeedSequence(seed).spawn(2)`` → (sensor noise, wind gusts), as in
-sim_vehicle/world.py, so a seed gives the same noise sequence here and in the real simulator.
+Random streams: ``numpy.random.SeedSequence(seed).spawn(2)`` → (sensor noise, wind gusts), split as in
+sim_vehicle/world.py. The noise *sequence* is not the simulator's: the harness draws only attitude and
+position noise (no IMU), and takes η̇ from the noisy ATTITUDE rates, where the service uses its filters.
 """
 from __future__ import annotations
 

@@ -1,6 +1,7 @@
 """The `gcs-estimator` command line: one-line errors (exit 2), Ctrl-C mid-run, the `experiment` command."""
 from __future__ import annotations
 
+import math
 import json
 import signal
 import subprocess
@@ -122,5 +123,10 @@ def test_experiment_command_prints_estimate_vs_truth(tmp_path, capsys):
     assert code == 0
     table = capsys.readouterr().out
     assert "Iyy" in table and "error %" in table and "pitch_inertia" in table
+    # AND the Iyy row shows the vehicle config's truth and an error under the issue's 2 %
+    row = next(line for line in table.splitlines() if "Iyy" in line)
+    assert "0.018" in row
+    errors = [float(tok) for tok in row.split() if tok.startswith(("+", "-")) and tok[1:2].isdigit()]
+    assert errors and all(abs(e) < 2.0 for e in errors if not math.isnan(e)), row
     assert (tmp_path / "out" / "comparison.txt").read_text().strip() == table.strip()
     assert (tmp_path / "out" / "vehicle" / "truth.json").is_file()

@@ -139,11 +139,12 @@ def test_csv_holds_every_row_fed_and_the_last_values(tmp_path, no_plots):
     # AND link.csv likewise
     lk = load_timeseries(tmp_path / "link.csv", LINK_COLUMNS)
     assert_allclose(np.column_stack([lk[c] for c in LINK_COLUMNS]), link_rows, rtol=1e-12)
-    # AND the final estimate is the last row's, NaN izz invalid
+    # AND the final estimate is the last row's; the service never judged validity here, so
+    # nothing is valid (and the NaN izz is null)
     doc = strict_json(tmp_path / "estimates.json")
     assert_allclose(doc["inertia_kg_m2"][:2], want[-1, [COL["ixx_kg_m2"], COL["iyy_kg_m2"]]], rtol=1e-15)
     assert doc["inertia_kg_m2"][2] is None
-    assert doc["valid"]["inertia_kg_m2"] == [True, True, False]
+    assert doc["valid"]["inertia_kg_m2"] == [False, False, False]
     assert doc["mass_kg"] == pytest.approx(want[-1, COL["mass_kg"]], rel=1e-15)
 
 
@@ -168,7 +169,9 @@ def test_estimates_json_is_rewritten_mid_run_after_one_second(tmp_path):
     assert doc["status"] == "running"
     assert doc["t_s"] == pytest.approx(last[COL["t_s"]])
     assert doc["mass_kg"] == pytest.approx(last[COL["mass_kg"]], rel=1e-15)
-    assert doc["valid"]["inertia_kg_m2"] == [True, True, False]
+    # AND nothing is valid before the service has judged the excitation (rows start at the guess)
+    assert doc["valid"]["inertia_kg_m2"] == [False, False, False]
+    assert doc["valid"]["mass_kg"] is False
     # AND the CSV already holds every row up to that block, on disk
     assert len(load_timeseries(tmp_path / "timeseries.csv")["t_s"]) == 300
     res.close()

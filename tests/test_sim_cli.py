@@ -143,3 +143,16 @@ def test_help_exits_0():
     for opt in ("--config", "--scenario", "--gcs", "--lockstep", "--realtime", "--duration-s",
                 "--seed", "--log-dir", "--rate-hz"):
         assert opt in r.stdout
+
+
+@pytest.mark.parametrize("argv, word", [(["--config", CONFIG, "--bogus"], "--bogus"),
+                                        ([], "--config"),
+                                        (["--config", CONFIG, "--seed", "x"], "--seed")])
+def test_bad_command_line_is_one_line_naming_the_option(argv, word):
+    """GIVEN an unknown option, a missing --config or a malformed value
+    WHEN sim-vehicle starts THEN it exits 2 with one stderr line naming the option (no usage block)."""
+    r = subprocess.run([*sim_vehicle_command(), *argv], capture_output=True, text=True, timeout=20)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith("sim-vehicle: error:") and word in lines[0]

@@ -15,7 +15,7 @@ import pytest
 
 from netutil import REPO_ROOT, free_udp_port, read_text, start_sim_vehicle, stop_process
 
-pytest.importorskip("mavsdk")
+import mavsdk  # noqa: F401  (a declared test dependency: a broken install must fail, not skip)
 pytestmark = pytest.mark.timeout(90)
 
 CLIENT = r"""

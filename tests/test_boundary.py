@@ -1,0 +1,23 @@
+"""The ground station is the observer: nothing in gcs_estimator may import the simulator."""
+import subprocess
+import sys
+
+from netutil import REPO_ROOT
+
+PROBE = """
+import sys
+import gcs_estimator.cli, gcs_estimator.experiment, gcs_estimator.service, gcs_estimator.replay
+import gcs_estimator.flight, gcs_estimator.dashboard, gcs_estimator.laws.inertia
+import gcs_estimator.laws.mass, gcs_estimator.laws.wind, gcs_estimator.filters, gcs_estimator.link
+leaked = sorted(m for m in sys.modules if m == "sim_vehicle" or m.startswith("sim_vehicle."))
+print(",".join(leaked))
+"""
+
+
+def test_ground_station_never_imports_the_simulator():
+    """GIVEN a fresh interpreter WHEN every ground-station module is imported
+    THEN no sim_vehicle module is loaded (the service cannot reach the simulator's truth by import)."""
+    r = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=60,
+                       cwd=REPO_ROOT)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "", f"gcs_estimator imported {r.stdout.strip()}"
