@@ -55,7 +55,7 @@ def _design(dt_s: float, jerk_psd: float, measured: tuple[int, ...],
 class _Gain:
     """Steady-state quantities for one dt: F, K, prior P⁻ and posterior P⁺."""
 
-    __slots__ = ("kf", "F_T", "K_T", "H_T", "P_prior", "P_post")
+    __slots__ = ("kf", "F_T", "K_T", "H_T", "P_prior", "P_post", "F_rows", "K_rows")
 
     def __init__(self, kf: KalmanFilter) -> None:
         # P⁻ = F P⁻ Fᵀ − F P⁻ Hᵀ (H P⁻ Hᵀ + R)⁻¹ H P⁻ Fᵀ + Q   (the filter's DARE)
@@ -70,6 +70,9 @@ class _Gain:
         self.H_T = kf.H.T.copy()
         self.P_prior = p_prior
         self.P_post = i_kh @ p_prior @ i_kh.T + k @ kf.R @ k.T   # Joseph form
+        # plain-float copies for the per-step path (KinematicFilter._update_floats)
+        self.F_rows = tuple(tuple(float(v) for v in r) for r in kf.F)
+        self.K_rows = tuple(tuple(float(v) for v in r) for r in k)     # K (3, m)
 
 
 class KinematicFilter:
@@ -95,6 +98,7 @@ class KinematicFilter:
         self._gains: dict[int, _Gain] = {}
         self._kfs: list[KalmanFilter] = []
         self._tmp = np.empty((n_axes, 3))
+        self.fast = True          # steady state on plain floats (False: the numpy matrix path)
         self.initialized = False
 
     def gain(self, dt_s: float) -> _Gain:
@@ -132,6 +136,8 @@ class KinematicFilter:
             return self.x
         g = self.gain(dt_s)
         if self.steady_state:
+            if self.fast and 2 <= len(self.measured) <= 3:
+                return self._update_floats(z.tolist() if isinstance(z, np.ndarray) else z, g)
             xp = np.dot(self.x, g.F_T, out=self._tmp)        # x⁻ = F x
             y = z - xp @ g.H_T                                # y = z − H x⁻  (innovation)
             if self.wrap_angle:
@@ -147,6 +153,33 @@ class KinematicFilter:
                 zi[0] = prior + (zi[0] - prior + math.pi) % _TWO_PI - math.pi
             kf.update(zi)
             self.x[i] = kf.x[:, 0]
+        return self.x
+
+    def _update_floats(self, z, g: _Gain) -> np.ndarray:
+        """The steady-state update on plain floats: the same x⁺ = F x + K (z − H F x) as the numpy path
+        (to rounding; tests/test_gcs_filters.py), without small-array overhead. ``z``: n lists of m floats."""
+        (f00, f01, f02), (f10, f11, f12), (f20, f21, f22) = g.F_rows
+        k_rows = g.K_rows
+        meas = self.measured
+        wrap = self.wrap_angle
+        pi = math.pi
+        m0, m1 = meas[0], meas[1]
+        m2 = meas[2] if len(meas) > 2 else -1
+        out = []
+        for (x0, x1, x2), zi in zip(self.x.tolist(), z):
+            xp = (f00 * x0 + f01 * x1 + f02 * x2, f10 * x0 + f11 * x1 + f12 * x2, f20 * x0 + f21 * x1 + f22 * x2)
+            y0 = zi[0] - xp[m0]
+            if wrap:
+                y0 = (y0 + pi) % _TWO_PI - pi
+            y1 = zi[1] - xp[m1]
+            if m2 < 0:
+                out.append([xp[0] + (k_rows[0][0] * y0 + k_rows[0][1] * y1),
+                            xp[1] + (k_rows[1][0] * y0 + k_rows[1][1] * y1),
+                            xp[2] + (k_rows[2][0] * y0 + k_rows[2][1] * y1)])
+            else:
+                y2 = zi[2] - xp[m2]
+                out.append([xp[k] + (kr[0] * y0 + kr[1] * y1 + kr[2] * y2) for k, kr in enumerate(k_rows)])
+        self.x[:] = out
         return self.x
 
     @property
@@ -210,9 +243,6 @@ class StateFilters:
     def __init__(self, cfg: FilterConfig, dt_nominal_s: float, steady_state: bool = True) -> None:
         self.attitude = AttitudeFilter(cfg, dt_nominal_s, steady_state)
         self.vertical = VerticalFilter(cfg, dt_nominal_s, steady_state)
-        self._z_att = np.empty((3, 2))
-        self._z_vert = np.empty((1, 3 if cfg.fuse_accel else 2))
-        self._eta_dot = np.empty(3)
         # views of the outputs
         self.eta_rad = self.attitude.eta_rad
         self.eta_dot_rad_s = self.attitude.eta_dot_rad_s
@@ -220,20 +250,22 @@ class StateFilters:
         self.vertical_state = self.vertical.state   # (z_up_m, vz_up_m_s, az_up_m_s2)
 
     def update(self, sample: np.ndarray) -> None:
-        za = self._z_att
-        roll, pitch, yaw = sample[tm.RPY_RAD]
-        za[0, 0], za[1, 0], za[2, 0] = yaw, pitch, roll                 # η = (ψ, θ, φ)
-        frames.eta_dot_from_omega(za[:, 0], sample[tm.GYRO_FRD_RAD_S], out=self._eta_dot)
-        za[:, 1] = self._eta_dot
-        zv = self._z_vert
-        zv[0, 0] = -sample[_Z_NED]                                        # z_up = −z_ned
-        zv[0, 1] = -sample[_VZ_NED]                                        # vz_up = −vz_ned
+        s = sample.tolist()
+        roll, pitch, yaw = s[3:6]
+        # η̇ = W_η⁻¹ ω: frames.eta_dot_from_omega, inlined on the same floats (the same operations)
+        p, q, r = s[9:12]
+        ct = math.cos(pitch)
+        frames._check_cos_theta(ct, pitch)
+        sp, cp = math.sin(roll), math.cos(roll)
+        dps = (q * sp + r * cp) / ct
+        za = [[yaw, dps], [pitch, q * cp - r * sp], [roll, p + math.sin(pitch) * dps]]   # η = (ψ, θ, φ), η̇
+        zv = [-s[_Z_NED], -s[_VZ_NED]]                                   # z_up = −z_ned, vz_up = −vz_ned
         if self.vertical.fuse_accel:
-            zv[0, 2] = frames.accel_up_from_specific_force(za[:, 0], sample[tm.ACCEL_FRD_M_S2])
-        if sample[tm.RESTART] != 0.0:
-            self.attitude.reset(za)
-            self.vertical.reset(zv)
+            zv.append(frames.accel_up_from_specific_force((yaw, pitch, roll), s[12:15]))
+        if s[tm.RESTART] != 0.0:
+            self.attitude.reset(np.array(za))
+            self.vertical.reset(np.array([zv]))
         else:
-            dt = float(sample[tm.DT_S])
+            dt = s[tm.DT_S]
             self.attitude.update(za, dt)
-            self.vertical.update(zv, dt)
+            self.vertical.update([zv], dt)

@@ -238,13 +238,9 @@ class Flight:
         eta_d, eta_dot_d, eta_ddot_d = self._eta_d, self._eta_dot_d, self._eta_ddot_d
         if self.excitation is not None and tau_s >= self.excitation_start_s:
             r = self.excitation.reference(tau_s)
-            eta_d[:] = r[0]
-            eta_dot_d[:] = r[1]
-            eta_ddot_d[:] = r[2]
+            rd, rv, ra = r[0].tolist(), r[1].tolist(), r[2].tolist()
         else:
-            eta_d[:] = 0.0
-            eta_dot_d[:] = 0.0
-            eta_ddot_d[:] = 0.0
+            rd = rv = ra = (0.0, 0.0, 0.0)
         hold = self._hold
         if self.rig:
             h_theta = 0.0
@@ -271,12 +267,10 @@ class Flight:
         h0 += dt_s * hd0
         h1 += dt_s * hd1
         self._hold_f = (h0, h1, hd0, hd1)
-        eta_d[1] += h0
-        eta_d[2] += h1
-        eta_dot_d[1] += hd0
-        eta_dot_d[2] += hd1
-        eta_ddot_d[1] += hdd0
-        eta_ddot_d[2] += hdd1
+        # the excitation + the hold tilt on (θ, φ), written once per array (the same float additions)
+        eta_d[:] = (rd[0], rd[1] + h0, rd[2] + h1)
+        eta_dot_d[:] = (rv[0], rv[1] + hd0, rv[2] + hd1)
+        eta_ddot_d[:] = (ra[0], ra[1] + hdd0, ra[2] + hdd1)
 
         # 2. thrust (eq. 12, mass from eq. 13 / the identifier)
         u_n = float(self.altitude.update(z_ref, z_up_m, vz_up_m_s, eta, thrust, dt_s)[0])

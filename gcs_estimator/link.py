@@ -38,6 +38,7 @@ import collections
 import enum
 import errno
 import math
+import operator
 import select
 import socket
 import struct
@@ -87,9 +88,9 @@ _CRC = struct.Struct("<H")
 class _DecodeSpec:
     """What pymavlink's ``MAVLink.decode`` needs for one message type, precomputed."""
 
-    __slots__ = ("cls", "unpack", "size", "crc_extra", "fields", "template", "has_str")
+    __slots__ = ("cls", "unpack", "size", "crc_extra", "fields", "template", "has_str", "lean")
 
-    def __init__(self, cls) -> None:
+    def __init__(self, cls, lean_fields: tuple[str, ...] | None = None) -> None:
         self.cls = cls
         self.unpack = cls.unpacker.unpack
         self.size = cls.unpacker.size
@@ -105,6 +106,18 @@ class _DecodeSpec:
         proto._instance_offset = cls.instance_offset
         proto._signed = False
         self.template = {k: v for k, v in proto.__dict__.items() if k != "_header"}
+        # lean items: the wire-tuple values of ``lean_fields`` ("name" or "name[i]"), in that order
+        self.lean = None
+        if lean_fields is not None:
+            tips = {name: (tip, length) for name, tip, length in self.fields}
+            idx = []
+            for f in lean_fields:
+                name, _, k = f.partition("[")
+                tip, length = tips[name]
+                j = int(k[:-1]) if k else 0
+                assert j < length, f
+                idx.append(tip + j)
+            self.lean = operator.itemgetter(*idx)
 
 
 class FastDecoder:
@@ -112,15 +125,21 @@ class FastDecoder:
     pymavlink's ``parse_buffer`` (same class, fields, ``_header``, ``_msgbuf``, ``_payload``, ``_crc``)
     with far less interpretation per frame, or returns None when anything is unusual (another
     protocol version, signing, an unknown type, a bad CRC, a cut frame, junk): the caller then hands
-    the datagram to pymavlink, which reports those cases as it always has."""
+    the datagram to pymavlink, which reports those cases as it always has.
+
+    ``lean``: {message id: field names} decoded as lean items instead of message objects — the tuple
+    ``(msg_id, src_system, values, frame)`` with ``values`` those fields' values in that order (what
+    pymavlink's object would hold) and ``frame`` the frame's bytes (= ``get_msgbuf()``); GcsLink uses
+    it for the four per-step telemetry messages (telemetry.TelemetryAssembler.on_values)."""
 
     TYPES = (mavlink2.MAVLink_heartbeat_message, mavlink2.MAVLink_sys_status_message,
              mavlink2.MAVLink_attitude_message, mavlink2.MAVLink_local_position_ned_message,
              mavlink2.MAVLink_highres_imu_message, mavlink2.MAVLink_actuator_output_status_message,
              mavlink2.MAVLink_command_ack_message)
 
-    def __init__(self, types=TYPES) -> None:
-        self._specs = {cls.id: _DecodeSpec(cls) for cls in types}
+    def __init__(self, types=TYPES, lean: Mapping[int, tuple[str, ...]] | None = None) -> None:
+        lean = lean or {}
+        self._specs = {cls.id: _DecodeSpec(cls, lean.get(cls.id)) for cls in types}
 
     def decode(self, data: bytes) -> list | None:
         specs = self._specs
@@ -147,6 +166,10 @@ class FastDecoder:
             if mlen < size:
                 payload += bytes(size - mlen)      # MAVLink 2 trailing-zero truncation
             t = spec.unpack(payload[:size])
+            if spec.lean is not None:
+                out.append((msg_id, data[i + 5], spec.lean(t), data[i:end]))
+                i = end
+                continue
             m = spec.cls.__new__(spec.cls)
             d = m.__dict__
             d.update(spec.template)
@@ -191,6 +214,14 @@ class FastFramer:
         mav.seq = (mav.seq + 1) & 0xFF
         return b"\xfd" + body + _CRC.pack(_mcrf4xx(body + self.crc_extra, 0xFFFF))
 
+
+# the per-step telemetry decoded as lean items (the fields TelemetryAssembler.on_message reads)
+LEAN_STEP_FIELDS = {
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE: ("roll", "pitch", "yaw", "rollspeed", "pitchspeed", "yawspeed"),
+    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: ("x", "y", "z", "vx", "vy", "vz"),
+    mavlink2.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: ("actuator[0]", "actuator[1]", "actuator[2]", "actuator[3]"),
+    mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU: ("time_usec", "xgyro", "ygyro", "zgyro", "xacc", "yacc", "zacc"),
+}
 
 _SET_ACTUATOR_CONTROL_TARGET = FastFramer(mavlink2.MAVLink_set_actuator_control_target_message)
 _NAMED_VALUE_FLOAT = FastFramer(mavlink2.MAVLink_named_value_float_message)
@@ -255,7 +286,7 @@ class GcsLink:
         self._poller = select.poll()
         self._poller.register(self._sock.fileno(), select.POLLIN)
         self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
-        self._fast_rx = FastDecoder()
+        self._fast_rx = FastDecoder(lean=LEAN_STEP_FIELDS)
         now = clock()
         self._t_open = now
         self._last_rx = now
@@ -381,11 +412,14 @@ class GcsLink:
         return True
 
     def _handle(self, msg) -> int:
-        mid = msg._header.msgId   # not msg.id: HIGHRES_IMU has a field named "id"
-        if mid == _MSG_ID_HEARTBEAT:
-            self.vehicle_armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
-            return NOT_A_STEP
-        r = self.assembler.on_message(msg)
+        if type(msg) is tuple:    # a lean item (FastDecoder): (msg_id, src_system, values, frame)
+            r = self.assembler.on_values(msg[0], msg[2])
+        else:
+            mid = msg._header.msgId   # not msg.id: HIGHRES_IMU has a field named "id"
+            if mid == _MSG_ID_HEARTBEAT:
+                self.vehicle_armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+                return NOT_A_STEP
+            r = self.assembler.on_message(msg)
         if r != NOT_A_STEP and (r == ACCEPTED or self.assembler.last_reject not in _OLD_STEP):
             self._ka_due = math.inf      # a new step: the vehicle has our command; the caller answers it
         return r
@@ -437,11 +471,16 @@ class GcsLink:
         vehicle_heard = False
         push = self._pending.append if sink is None else sink
         for m in msgs:
-            if m._header.msgId < 0:      # BAD_DATA / UNKNOWN: counted, never logged (a tlog record is a frame)
-                c["rx_bad"] += 1
-                continue
-            logged.append(m.get_msgbuf())
-            if m._header.srcSystem != VEHICLE_SYSTEM_ID:
+            if type(m) is tuple:         # a lean item (FastDecoder): (msg_id, src_system, values, frame)
+                logged.append(m[3])
+                src = m[1]
+            else:
+                if m._header.msgId < 0:  # BAD_DATA / UNKNOWN: counted, never logged (a tlog record is a frame)
+                    c["rx_bad"] += 1
+                    continue
+                logged.append(m.get_msgbuf())
+                src = m._header.srcSystem
+            if src != VEHICLE_SYSTEM_ID:
                 c["rx_foreign"] += 1
                 continue
             c["rx_messages"] += 1
@@ -567,7 +606,7 @@ class GcsLink:
         acks: list = []
 
         def sink(m):
-            if m._header.msgId == _MSG_ID_COMMAND_ACK and m.command == command:
+            if type(m) is not tuple and m._header.msgId == _MSG_ID_COMMAND_ACK and m.command == command:
                 acks.append(m)
             else:
                 self._pending.append(m)

@@ -216,12 +216,18 @@ class FastMixer:
         rp_scale = 1.0 if spread <= fmax else fmax / spread
         rp = [rp_scale * x for x in rp]
         # 2. yaw gives way: the largest α ∈ [0, 1] with spread(rp + α yaw) ≤ fmax.
+        #    yaw = (−c, c, −c, c): yaw[i] − yaw[j] > 0 only for i ∈ {1, 3}, j ∈ {0, 2} (c > 0; the difference
+        #    is c − (−c) = 2c exactly) or i ∈ {0, 2}, j ∈ {1, 3} (c < 0) — the pairs of mix_body_info's loop.
         alpha = 1.0
-        for i in range(4):
-            for j in range(4):
-                db = yaw[i] - yaw[j]
-                if db > 0.0:
-                    alpha = min(alpha, (fmax - (rp[i] - rp[j])) / db)
+        if c != 0.0:
+            if c > 0.0:
+                db, hi_i, lo_j = c - (-c), (1, 3), (0, 2)
+            else:
+                db, hi_i, lo_j = -c - c, (0, 2), (1, 3)
+            for i in hi_i:
+                ri = rp[i]
+                for j in lo_j:
+                    alpha = min(alpha, (fmax - (ri - rp[j])) / db)
         alpha = max(0.0, alpha)
         g = [x + alpha * y for x, y in zip(rp, yaw)]
         # 3. collective: closest shift to T/4 that keeps every motor in [0, fmax].

@@ -67,6 +67,11 @@ STAGE_TEXT = {"recv_parse": "recv/parse", "filter": "filter", "laws": "laws+mixe
               "latency": "telemetry→command", "wait": "wait for vehicle"}
 TIMES_CAPACITY = 1 << 18          # steps kept for the percentiles (~17 min at 250 Hz)
 HIST_EDGES_US = (0, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000, math.inf)
+# Waiting for the next step: busy-poll the socket this long before blocking in poll(). In lockstep the
+# vehicle answers within ~0.1–0.2 ms, so the service rarely sleeps: no wake-up latency, and its core and
+# caches stay warm (measured on 2 cores: 5.0× → 6.0× real time at 500 Hz, the vehicle not starved — it
+# runs on the other core). Bounded, so a real-time vehicle (a step every 2 ms at 500 Hz) costs ≤ 25 % CPU.
+SPIN_BEFORE_BLOCK_S = 0.0005
 NOMINAL_DT_S = 0.004              # filter design before the first dt is known (re-designed per dt)
 _T = tm.T_S
 _DT = tm.DT_S
@@ -272,15 +277,29 @@ class _LinkAdapter:
     GcsLink.fileno() (the socket) and GcsLink.has_pending() (parsed messages already queued: then there
     is nothing to wait for)."""
 
-    def __init__(self, link: GcsLink) -> None:
+    def __init__(self, link: GcsLink, spin_s: float = SPIN_BEFORE_BLOCK_S) -> None:
         self._link = link
         self._poller = select.poll()
         self._poller.register(link.fileno(), select.POLLIN)
         self._has_pending = link.has_pending
+        self._spin_s = spin_s
 
     def wait_readable(self, timeout_s: float) -> None:
-        if not self._has_pending():
-            self._poller.poll(max(0, int(timeout_s * 1000.0)))
+        """Busy-poll (non-blocking) for up to ``spin_s`` (at most ``timeout_s``), then block for the rest."""
+        if self._has_pending():
+            return
+        poll = self._poller.poll
+        spin = self._spin_s if self._spin_s < timeout_s else timeout_s
+        if spin > 0.0:
+            pc = time.perf_counter
+            end = pc() + spin
+            while True:
+                if poll(0):
+                    return
+                if pc() >= end:
+                    break
+            timeout_s -= spin
+        poll(max(0, int(timeout_s * 1000.0)))
 
 
 class Service:

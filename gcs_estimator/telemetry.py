@@ -100,20 +100,34 @@ class TelemetryAssembler:
     def on_message(self, msg) -> int:
         """Consume one decoded message; return NOT_A_STEP, ACCEPTED or REJECTED."""
         mid = msg._header.msgId   # not msg.id: HIGHRES_IMU has a field named "id"
-        w = self._work
         if mid == MSG_ID_HIGHRES_IMU:
-            return self._end_step(msg)
+            return self._end_step(msg.time_usec, (msg.xgyro, msg.ygyro, msg.zgyro, msg.xacc, msg.yacc, msg.zacc))
         if mid == MSG_ID_ATTITUDE:
-            bit = _HAVE_ATT
-            w[3:9] = (msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
-        elif mid == MSG_ID_LOCAL_POSITION_NED:
-            bit = _HAVE_POS
-            w[15:21] = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
-        elif mid == MSG_ID_ACTUATOR_OUTPUT_STATUS:
-            bit = _HAVE_ACT
-            w[21:25] = msg.actuator[:N_MOTORS]
-        else:
-            return NOT_A_STEP
+            return self._part(_HAVE_ATT, 3, 9, (msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed,
+                                                msg.yawspeed))
+        if mid == MSG_ID_LOCAL_POSITION_NED:
+            return self._part(_HAVE_POS, 15, 21, (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz))
+        if mid == MSG_ID_ACTUATOR_OUTPUT_STATUS:
+            return self._part(_HAVE_ACT, 21, 25, msg.actuator[:N_MOTORS])
+        return NOT_A_STEP
+
+    def on_values(self, mid: int, v: tuple) -> int:
+        """:meth:`on_message` from the message's values alone (link.FastDecoder's lean items):
+        ``v`` = the fields :meth:`on_message` reads, in its order — ATTITUDE (roll, pitch, yaw,
+        rollspeed, pitchspeed, yawspeed), LOCAL_POSITION_NED (x, y, z, vx, vy, vz),
+        ACTUATOR_OUTPUT_STATUS (actuator[0..3]), HIGHRES_IMU (time_usec, x/y/zgyro, x/y/zacc)."""
+        if mid == MSG_ID_HIGHRES_IMU:
+            return self._end_step(v[0], v[1:])
+        if mid == MSG_ID_ATTITUDE:
+            return self._part(_HAVE_ATT, 3, 9, v)
+        if mid == MSG_ID_LOCAL_POSITION_NED:
+            return self._part(_HAVE_POS, 15, 21, v)
+        if mid == MSG_ID_ACTUATOR_OUTPUT_STATUS:
+            return self._part(_HAVE_ACT, 21, 25, v)
+        return NOT_A_STEP
+
+    def _part(self, bit: int, lo: int, hi: int, values) -> int:
+        self._work[lo:hi] = values
         if self._have & bit:
             # A part seen twice before a HIGHRES_IMU: the previous step's IMU was lost (or
             # corrupt). Its other parts belong to another step: start this step afresh.
@@ -128,8 +142,7 @@ class TelemetryAssembler:
         self.last_reject = reason
         return REJECTED
 
-    def _end_step(self, imu) -> int:
-        t_us = imu.time_usec
+    def _end_step(self, t_us: int, gyro_acc) -> int:
         have, self._have = self._have, 0
         prev_heard, self.last_imu_time_usec = self.last_imu_time_usec, t_us
         ref = self._ref_usec
@@ -147,7 +160,7 @@ class TelemetryAssembler:
         if have != _HAVE_ALL:
             return self._reject("incomplete")
         w = self._work
-        w[9:15] = (imu.xgyro, imu.ygyro, imu.zgyro, imu.xacc, imu.yacc, imu.zacc)
+        w[9:15] = gyro_acc
         w[0] = t_us * 1e-6
         if ref is None:
             w[1] = 0.0

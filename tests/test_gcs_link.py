@@ -479,3 +479,77 @@ def test_link_public_fileno_and_has_pending(pair):
     time.sleep(0.05)
     assert link.poll(1.0) == ACCEPTED
     assert link.has_pending() or link.poll(0.0) == ACCEPTED
+
+
+@pytest.mark.parametrize("spin_s", [0.0, 0.0005, 0.05])
+def test_service_wait_spins_then_blocks_and_returns_on_data(pair, spin_s):
+    # GIVEN the service's wait (busy-poll for spin_s, then block in poll())
+    from gcs_estimator.service import _LinkAdapter
+    link, veh = pair
+    adapter = _LinkAdapter(link, spin_s=spin_s)
+    # WHEN nothing arrives THEN it returns after about the timeout (spin included, not added)
+    t0 = time.perf_counter()
+    adapter.wait_readable(0.03)
+    assert 0.02 <= time.perf_counter() - t0 < 0.5
+    # WHEN a step is already waiting THEN it returns at once, and the step is there to poll
+    veh.send_step(1_000_000)
+    time.sleep(0.01)
+    t0 = time.perf_counter()
+    adapter.wait_readable(1.0)
+    assert time.perf_counter() - t0 < 0.1
+    assert _poll(link) == ACCEPTED
+    # WHEN a step arrives during the wait THEN it returns soon after (spinning or blocked)
+    threading.Timer(0.02, veh.send_step, args=(1_004_000,)).start()
+    t0 = time.perf_counter()
+    adapter.wait_readable(2.0)
+    assert time.perf_counter() - t0 < 1.0
+    assert _poll(link) == ACCEPTED
+
+
+def test_fast_decoder_lean_items_equal_pymavlinks_messages():
+    """GIVEN random datagrams of the vehicle's message types (random order and subsets, some from
+    another system id) WHEN decoded with the link's lean step items (link.LEAN_STEP_FIELDS) and by
+    pymavlink THEN each step message is the tuple (msg id, src system, values, frame) with exactly
+    pymavlink's field values and get_msgbuf(); the other types stay pymavlink's objects; and a
+    TelemetryAssembler fed the lean items (on_values) and one fed pymavlink's messages (on_message)
+    give bit-identical samples, results and counts."""
+    from gcs_estimator.link import LEAN_STEP_FIELDS, FastDecoder
+
+    rng = np.random.default_rng(11)
+    dec = FastDecoder(lean=LEAN_STEP_FIELDS)
+    asm_lean, asm_ref = tm.TelemetryAssembler(), tm.TelemetryAssembler()
+    n_lean = n_acc = 0
+    t_us = 1_000_000
+    for k in range(600):
+        tx = mavlink2.MAVLink(None, srcSystem=1 if k % 7 else 2, srcComponent=1)
+        msgs = _random_messages(rng, tx)
+        t_us += int(rng.choice([0, 2000, 2000, 2000, 4000, -2000]))        # duplicates, gaps, out of order
+        msgs[4].time_usec = msgs[5].time_usec = t_us
+        frames = []
+        for m in msgs:
+            frames.append(m.pack(tx))
+            tx.seq = (tx.seq + 1) & 0xFF
+        keep = sorted(rng.permutation(len(frames))[: int(rng.integers(1, len(frames) + 1))]) if k % 3 else range(7)
+        data = b"".join(frames[i] for i in keep)
+        rx = mavlink2.MAVLink(None)
+        rx.robust_parsing = True
+        want = rx.parse_buffer(data)
+        got = dec.decode(data)
+        assert got is not None and len(got) == len(want)
+        for g, w in zip(got, want):
+            mid = w._header.msgId
+            if mid in LEAN_STEP_FIELDS:
+                n_lean += 1
+                vals = tuple(getattr(w, f.partition("[")[0])[int(f[f.index("[") + 1:-1])] if "[" in f
+                             else getattr(w, f) for f in LEAN_STEP_FIELDS[mid])
+                assert g[0] == mid and g[1] == w._header.srcSystem and g[3] == bytes(w.get_msgbuf())
+                assert g[2] == vals and all(type(a) is type(b) for a, b in zip(g[2], vals))
+                r_lean, r_ref = asm_lean.on_values(g[0], g[2]), asm_ref.on_message(w)
+            else:
+                assert _same_message(g, w)
+                r_lean, r_ref = asm_lean.on_message(g), asm_ref.on_message(w)
+            assert r_lean == r_ref
+            n_acc += r_ref == tm.ACCEPTED
+            assert asm_lean.sample.tobytes() == asm_ref.sample.tobytes()
+    assert asm_lean.counts == asm_ref.counts and asm_lean.partial_discarded == asm_ref.partial_discarded
+    assert n_lean > 1000 and n_acc > 50 and asm_ref.counts["incomplete"] > 0 and asm_ref.counts["duplicate"] > 0

@@ -176,3 +176,23 @@ def test_mass_float_paths_are_bit_identical():
     ref = TakeoffSineReference(hover_m=1.0, takeoff_s=3.0, sine_start_s=6.0, amplitude_m=0.3, frequency_hz=0.2)
     for t in np.linspace(-1.0, 30.0, 4001):
         assert list(ref.values(t)) == ref(t).tolist()
+
+
+def test_mass_gradient_reset_on_floats_equals_project_point():
+    # GIVEN masses inside, outside and on the box (and NaN/inf) WHEN MassGradientLaw.reset clips them on
+    # floats THEN the result is project_point's, bit for bit (a float), NaN propagating alike
+    import math
+
+    import numpy as np
+
+    from gcs_estimator.laws.mass import AltitudeGains, MassGradientLaw
+    from gcs_estimator.laws.projection import project_point
+
+    law = MassGradientLaw(AltitudeGains(), 1.0)
+    lo, hi = law._box.lower[0], law._box.upper[0]
+    values = list(np.random.default_rng(1).uniform(lo - 2.0, hi + 2.0, 2000)) + [lo, hi, math.nan, math.inf, -math.inf]
+    for m in values:
+        law.reset(m)
+        ref = float(project_point([m], law._box)[0])
+        assert type(law.mass_kg) is float
+        assert law.mass_kg == ref or (math.isnan(ref) and math.isnan(law.mass_kg))

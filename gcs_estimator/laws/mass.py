@@ -173,7 +173,8 @@ class MassGradientLaw:
         self.mass_kg = float(project_point([mass_prior_kg], self._box)[0])
 
     def reset(self, mass_kg: float) -> None:
-        self.mass_kg = float(project_point([mass_kg], self._box)[0])
+        # = float(project_point([mass_kg], self._box)[0]) on floats (called every step; NaN propagates alike)
+        self.mass_kg = min(max(float(mass_kg), self._box.lower[0]), self._box.upper[0])
 
     def update(self, y_xi_m_s2: float, s_m_s: float, dt_s: float) -> float:
         """One Euler step with regressor Y_ξ = z̈_r + g (m/s²) and s (m/s); returns m̂ (kg)."""
