@@ -271,10 +271,14 @@ def test_pitch_inertia_converges_through_a_bad_link(tmp_path):
     ts = load_timeseries(out / "timeseries.csv")
     assert np.all(np.diff(ts["t_s"]) > 0)
     # the keep-alive, not the vehicle's 0.25 s re-send, kept it going: no stall of 0.2 s during the flight
-    t_end_us = round(ts["t_s"][-1] * 1e6)
+    # (from the flight's first step on: before it, a lost arming command or ACK is retried after the
+    # ACK timeout, and the keep-alive only covers step commands)
+    t_start_us, t_end_us = round(e1["t_start_s"] * 1e6), round(ts["t_s"][-1] * 1e6)
     arrivals = [t for t, m in iter_tlog(out / "telemetry.tlog")
-                if m.get_srcSystem() == 1 and m.get_type() == "HIGHRES_IMU" and m.time_usec <= t_end_us]
-    assert len(arrivals) >= bad.steps and np.diff(arrivals).max() < 0.2
+                if m.get_srcSystem() == 1 and m.get_type() == "HIGHRES_IMU"
+                and t_start_us <= m.time_usec <= t_end_us]
+    flight_steps = int(np.sum(np.round(ts["t_s"] * 1e6) >= t_start_us))  # one row per flight step
+    assert len(arrivals) >= flight_steps and np.diff(arrivals).max() < 0.2
     assert bad.wall_time_s < 4.0 * clean.wall_time_s
     # the log of the bad link replays to the same estimates (the rejection rules see the same messages)
     again = replay(out / "telemetry.tlog", load_experiment_config(out / "experiment.toml"),
