@@ -182,17 +182,22 @@ def parse_service_config(data: Mapping[str, Any], source: str = "<config>") -> S
     return ServiceConfig(**sections)
 
 
-def load_service_config(path: str | Path) -> ServiceConfig:
-    """Read and validate a service TOML file (e.g. configs/service.toml)."""
+def read_toml(path: str | Path, what: str = "") -> dict:
+    """A TOML file as a dict; an unreadable file or bad TOML is one ConfigError line naming it."""
     p = Path(path)
+    label = f"{what} {p}" if what else str(p)
     try:
         with p.open("rb") as f:
-            data = tomllib.load(f)
+            return tomllib.load(f)
     except OSError as exc:
-        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
+        raise ConfigError(f"{label}: cannot read: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: invalid TOML: {exc}") from None
-    return parse_service_config(data, str(p))
+        raise ConfigError(f"{label}: invalid TOML: {exc}") from None
+
+
+def load_service_config(path: str | Path) -> ServiceConfig:
+    """Read and validate a service TOML file (e.g. configs/service.toml)."""
+    return parse_service_config(read_toml(path), str(Path(path)))
 
 
 def _all_keys() -> dict[str, tuple[str, ...]]:

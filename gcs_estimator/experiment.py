@@ -52,14 +52,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
-
 import numpy as np
 
-from .config import AirframeConfig, ConfigError, ServiceConfig, load_service_config
+from .config import AirframeConfig, ConfigError, ServiceConfig, load_service_config, read_toml
 from .experiment_config import (CONFIGS_DIR, ExperimentConfig, dump_toml, load_experiment_config,
                                 scenario_path, with_overrides)
 from .summary import ComparisonRow, ExperimentInfo, summary_dict
@@ -104,14 +99,6 @@ class ExperimentResult:
 
 
 # --- vehicle file: geometry only ------------------------------------------------------------------
-def _read_toml(path: Path, what: str) -> dict:
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except OSError as exc:
-        raise ConfigError(f"{what} {path}: cannot read: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{what} {path}: invalid TOML: {exc}") from None
 
 
 def airframe_from_vehicle_file(doc: dict, path: Path) -> AirframeConfig:
@@ -217,7 +204,7 @@ def prepare(name_or_file, vehicle_config=None, scenario=None, duration_s=None, s
     if ov:
         exp = with_overrides(exp, ov)
     veh_path = Path(vehicle_config) if vehicle_config else DEFAULT_VEHICLE
-    doc = _read_toml(veh_path, "vehicle config")
+    doc = read_toml(veh_path, "vehicle config")
     svc = load_service_config(service_config or DEFAULT_SERVICE)
     svc = dataclasses.replace(svc, airframe=airframe_from_vehicle_file(doc, veh_path),
                               link=dataclasses.replace(svc.link, connect="udpin:127.0.0.1:0"))

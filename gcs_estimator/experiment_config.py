@@ -55,12 +55,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
 
-from .config import ConfigError
+from .config import ConfigError, read_toml
 
 CONFIGS_DIR = Path(__file__).resolve().parents[1] / "configs"
 EXPERIMENTS_DIR = CONFIGS_DIR / "experiments"
@@ -514,14 +510,7 @@ def load_experiment_config(name_or_file: str | Path) -> ExperimentConfig:
     if not p.exists() and p.parent == EXPERIMENTS_DIR:
         raise ConfigError(f"unknown experiment {str(name_or_file)!r} (expected a .toml file or one of "
                           f"{', '.join(available_experiments())})")
-    try:
-        with p.open("rb") as f:
-            data = tomllib.load(f)
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: invalid TOML: {exc}") from None
-    return parse_experiment_config(data, str(p))
+    return parse_experiment_config(read_toml(p), str(p))
 
 
 def with_overrides(cfg: ExperimentConfig, overrides: Mapping[str, Any]) -> ExperimentConfig:
