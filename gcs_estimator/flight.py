@@ -143,7 +143,6 @@ class Flight:
         self.airframe = mixer.Airframe(airframe.arm_length_m, airframe.max_thrust_per_motor_n,
                                        airframe.yaw_moment_per_thrust_m)
         self._fmax = float(airframe.max_thrust_per_motor_n)
-        self._alloc = mixer.allocation_matrix(self.airframe)
         self._mixer = mixer.FastMixer(self.airframe)     # mix_info on plain floats (tests/test_mixer.py)
 
         a = cfg.altitude

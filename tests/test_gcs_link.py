@@ -323,10 +323,9 @@ def test_tlog_records_every_message_and_mavutil_reads_it(tmp_path, monkeypatch):
             read.append((m.get_type(), m.get_msgbuf()))
     mlog.close()
     assert read == [(m.get_type(), m.get_msgbuf()) for _, m in records]
-    # and mavlogdump.py (if installed beside the interpreter) too
+    # and pymavlink's own mavlogdump.py (installed beside the interpreter with pymavlink) too
     dump = Path(sys.executable).with_name("mavlogdump.py")
-    if not dump.exists():
-        pytest.skip("mavlogdump.py not installed")
+    assert dump.exists(), f"{dump}: pymavlink's mavlogdump.py is missing (broken install)"
     env = dict(os.environ, MAVLINK20="1")
     out = subprocess.run([sys.executable, str(dump), "--dialect", "common", "--types",
                           "HIGHRES_IMU", str(path)], capture_output=True, text=True, env=env,

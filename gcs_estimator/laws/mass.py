@@ -53,7 +53,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs_estimator.laws.projection import ParameterBox, project_point, project_step
+from gcs_estimator.laws.projection import ParameterBox, project_point
 
 __all__ = [
     "G_M_S2",
@@ -209,7 +209,6 @@ class MassIdentifier:
         self.updating_s = 0.0     # s, time spent updating since the last reset
         self._std = math.inf      # kg, confidence (inf until enough data)
         self._init = False
-        self._v = 0.0             # v_{k−1}
         self._hv = 0.0            # H v
         self._phi2 = G_M_S2                # H²(z̈ + g)
         self._f_prev = 0.0
@@ -236,7 +235,7 @@ class MassIdentifier:
         alpha = math.exp(-a * dt)
         if not self._init:
             self._init = True
-            self._v = self._hv = v
+            self._hv = v
             self._f_prev = self._y1 = self._y2 = f
         # H v, then H(z̈) = a_d (v − H v) (exact discrete identity, no raw derivative)
         self._hv = alpha * self._hv + (1.0 - alpha) * v
@@ -248,7 +247,6 @@ class MassIdentifier:
         self._f_prev = f
         self._y1 = alpha * self._y1 + (1.0 - alpha) * fm
         self._y2 = alpha * self._y2 + (1.0 - alpha) * self._y1
-        self._v = v
 
         self.airborne_s = self.airborne_s + dt if airborne else 0.0
         if self.airborne_s >= g.settle_s:
