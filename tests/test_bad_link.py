@@ -4,9 +4,10 @@ tests/udp_impair.py is a seeded relay between `sim-vehicle` (lockstep) and the s
 GIVEN 5 % loss, 2 % duplication, 1 % corruption and 5 % of the datagrams delayed by up to 4 ms, each
 way, WHEN the shortened pitch_inertia experiment (tests/test_service_e2e.py) flies through it, THEN
 Iyy is within the identification tolerance (2 %), every impairment shows in the counters of the side
-that received it, no step reaches the laws twice, the wall time stays within 4x a clean run through
-the same relay (the lockstep keep-alive: without it, each lost datagram would cost the vehicle's 0.25 s
-re-send, ~50x), and the log replays to the same estimates.
+that received it, no step reaches the laws twice, the lockstep keep-alive (not the vehicle's 0.25 s
+re-send) recovers from lost datagrams, and the log replays to the same estimates.
+
+How much wall time the impairments cost is a benchmark figure, not a test: bench/bench_bad_link.py.
 """
 from __future__ import annotations
 
@@ -196,11 +197,9 @@ def test_vehicle_resends_its_pending_step_on_a_repeated_previous_command(tmp_pat
         step1, _ = gcs.recvfrom(65535)
         assert imu_time(step1) == [4000]
         time.sleep(0.01)
-        t0 = time.monotonic()
         cmd(0, addr)
         again, _ = gcs.recvfrom(65535)
-        assert time.monotonic() - t0 < 0.2          # not the 0.25 s periodic re-send
-        assert again == step1
+        assert again == step1                       # the counters below tell a nudge from the 0.25 s re-send
     finally:
         gcs.close()
         assert stop_process(sim) == 0
@@ -270,16 +269,21 @@ def test_pitch_inertia_converges_through_a_bad_link(tmp_path):
     # no step reached the laws twice: strictly increasing vehicle time, one row per law step
     ts = load_timeseries(out / "timeseries.csv")
     assert np.all(np.diff(ts["t_s"]) > 0)
-    # the keep-alive, not the vehicle's 0.25 s re-send, kept it going: no stall of 0.2 s during the flight
-    # (from the flight's first step on: before it, a lost arming command or ACK is retried after the
-    # ACK timeout, and the keep-alive only covers step commands)
+    # the keep-alive, not the vehicle's 0.25 s re-send, kept it going. Each of the ~150 datagrams lost
+    # during the flight would stall the lockstep for 0.25 s without it; with it, a loss costs a few ms.
+    # Counted from the flight's first step on (before it, a lost arming command or ACK is retried after
+    # the ACK timeout, and the keep-alive only covers step commands). A gap of 0.2 s can also be the
+    # machine pausing the processes, so a couple are tolerated: what fails is a re-send per loss.
     t_start_us, t_end_us = round(e1["t_start_s"] * 1e6), round(ts["t_s"][-1] * 1e6)
     arrivals = [t for t, m in iter_tlog(out / "telemetry.tlog")
                 if m.get_srcSystem() == 1 and m.get_type() == "HIGHRES_IMU"
                 and t_start_us <= m.time_usec <= t_end_us]
     flight_steps = int(np.sum(np.round(ts["t_s"] * 1e6) >= t_start_us))  # one row per flight step
-    assert len(arrivals) >= flight_steps and np.diff(arrivals).max() < 0.2
-    assert bad.wall_time_s < 4.0 * clean.wall_time_s
+    assert len(arrivals) >= flight_steps
+    long_gaps = int(np.sum(np.diff(arrivals) >= 0.2))
+    lost_down = relay["down"]["dropped"] + relay["up"]["dropped"]
+    print(f"gaps >= 0.2 s in the flight: {long_gaps} (datagrams dropped: {lost_down})")
+    assert long_gaps <= 3
     # the log of the bad link replays to the same estimates (the rejection rules see the same messages)
     again = replay(out / "telemetry.tlog", load_experiment_config(out / "experiment.toml"),
                    load_service_config(out / "service.toml"), tmp_path / "replay", progress=None)

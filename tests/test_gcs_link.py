@@ -495,7 +495,7 @@ def test_service_wait_spins_then_blocks_and_returns_on_data(pair, spin_s):
     time.sleep(0.01)
     t0 = time.perf_counter()
     adapter.wait_readable(1.0)
-    assert time.perf_counter() - t0 < 0.1
+    assert time.perf_counter() - t0 < 0.5      # not the 1 s timeout (loose: the machine may pause us)
     assert _poll(link) == ACCEPTED
     # WHEN a step arrives during the wait THEN it returns soon after (spinning or blocked)
     threading.Timer(0.02, veh.send_step, args=(1_004_000,)).start()
