@@ -5,10 +5,15 @@ PY     := $(VENV)/bin/python
 
 .PHONY: install demo test bench clean
 
-$(VENV)/.installed: pyproject.toml
+# MAVProxy (interop tests) without its declared map/3D dependencies (vtk, opencv: about 1 GB), which its
+# console and forwarding never import; what they do import is in the test extra of pyproject.toml.
+MAVPROXY := mavproxy==1.8.75
+
+$(VENV)/.installed: pyproject.toml Makefile
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -m pip install -q --no-deps '$(MAVPROXY)'
 	touch $@
 
 install: $(VENV)/.installed

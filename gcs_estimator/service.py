@@ -400,8 +400,14 @@ class Service:
                 links.flush()
             except Exception as exc:  # noqa: BLE001
                 event(t_last, "error", f"flushing records failed: {exc}")
-            # disarm (one attempt) and close the socket and the tlog
+            # the final estimates once more (a MAVProxy / QGC graph ends on the values of estimates.json),
+            # then disarm (one attempt) and close the socket and the tlog
             disarm_note = "disarm attempted"
+            try:
+                if link.vehicle_address is not None and proc.started:
+                    link.publish_estimates(proc.flight.estimates().named_values(), force=True)
+            except (LinkError, OSError):
+                pass
             try:
                 if link.vehicle_address is not None:
                     link.disarm(retries=0)
