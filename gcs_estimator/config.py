@@ -6,7 +6,7 @@ filters); it never knows mass, inertia or wind — those are what it estimates.
 Sections and keys (every key is required; unknown sections/keys are errors):
 
 [airframe]  arm_length_m, max_thrust_per_motor_n, yaw_moment_per_thrust_m, motor_time_constant_s
-[link]      connect, link_lost_timeout_s, heartbeat_hz, dt_min_s, dt_max_s, ack_timeout_s,
+[link]      connect, link_lost_timeout_s, heartbeat_hz, dt_min_s, dt_max_s, gap_s, ack_timeout_s,
             command_retries, publish_hz, lockstep_keepalive_s
 [filters]   attitude_noise_rad, gyro_noise_rad_s, accel_noise_m_s2, position_noise_m,
             velocity_noise_m_s, attitude_jerk_psd, vertical_jerk_psd, fuse_accel
@@ -62,6 +62,9 @@ class LinkConfig:
     heartbeat_hz: float = 1.0             # Hz, GCS HEARTBEAT rate, [0.1, 50]
     dt_min_s: float = 1e-4                # s, samples closer than this are stale, [1e-6, 0.1]
     dt_max_s: float = 1.0                 # s, samples further apart than this are stale, [1e-3, 10]
+    # s, a sample this long after the previous one is a gap (lost telemetry): that step controls but
+    # does not adapt, and the identifiers' filters restart (and settle) before they learn again, [1e-3, 10]
+    gap_s: float = 0.05
     ack_timeout_s: float = 0.5            # s, wait per COMMAND_LONG attempt, [0.01, 10]
     command_retries: int = 3              # extra COMMAND_LONG attempts after the first, [0, 20]
     publish_hz: float = 10.0              # Hz, NAMED_VALUE_FLOAT estimate publishing, [0.1, 100]
@@ -106,6 +109,7 @@ _RANGES: dict[str, dict[str, tuple[str, float, float, bool]]] = {
         "heartbeat_hz": ("float", 0.1, 50.0, False),
         "dt_min_s": ("float", 1e-6, 0.1, False),
         "dt_max_s": ("float", 1e-3, 10.0, False),
+        "gap_s": ("float", 1e-3, 10.0, False),
         "ack_timeout_s": ("float", 0.01, 10.0, False),
         "command_retries": ("int", 0, 20, False),
         "publish_hz": ("float", 0.1, 100.0, False),
@@ -176,6 +180,9 @@ def parse_service_config(data: Mapping[str, Any], source: str = "<config>") -> S
     if lk.dt_min_s >= lk.dt_max_s:
         raise ConfigError(f"{source}: [link] dt_min_s = {lk.dt_min_s!r}: must be below "
                           f"dt_max_s = {lk.dt_max_s!r}")
+    if not lk.dt_min_s < lk.gap_s <= lk.dt_max_s:
+        raise ConfigError(f"{source}: [link] gap_s = {lk.gap_s!r}: must be above dt_min_s = {lk.dt_min_s!r} "
+                          f"and at most dt_max_s = {lk.dt_max_s!r}")
     if 0.0 < lk.lockstep_keepalive_s < 1e-3:
         raise ConfigError(f"{source}: [link] lockstep_keepalive_s = {lk.lockstep_keepalive_s!r}: "
                           "must be 0 (off) or in [0.001, 1]")

@@ -133,11 +133,13 @@ class Flight:
     """The per-step composition for one experiment (see the module docstring).
 
     ``airframe`` is the service's geometry (arm length, max thrust, yaw coefficient); nothing else
-    about the vehicle is known.
+    about the vehicle is known. ``gap_s``: a step whose dt exceeds it follows lost samples (the service's
+    ``[link] gap_s``): it controls but does not adapt, and the identifiers' filters restart.
     """
 
-    def __init__(self, cfg: ExperimentConfig, airframe: AirframeConfig) -> None:
+    def __init__(self, cfg: ExperimentConfig, airframe: AirframeConfig, gap_s: float = math.inf) -> None:
         self.cfg = cfg
+        self.gap_s = float(gap_s)
         self.duration_s = cfg.experiment.duration_s
         self.rig = cfg.experiment.rig_mode == "educational"
         self.airframe = mixer.Airframe(airframe.arm_length_m, airframe.max_thrust_per_motor_n,
@@ -209,6 +211,7 @@ class Flight:
         self.airborne = False
         self.adapting_s = 0.0          # s airborne with adaptation on
         self.saturated_steps = 0
+        self.gaps = 0                  # steps that followed a gap longer than gap_s
         self.cmd_frac = np.zeros(4)    # the last command (fractions of max thrust)
         self._thrust_n = np.zeros(4)
         self._eta_d = np.zeros(3)
@@ -228,6 +231,14 @@ class Flight:
         Returns the commanded fractions (4,) (a view, overwritten next step)."""
         self.steps += 1
         self.tau_s = tau_s
+        # A gap (lost telemetry): this step's dt spans what the filters and laws never saw. Control on
+        # it, but adapt on none of it, and let the identifiers' filters start again from this sample.
+        gap = dt_s > self.gap_s
+        if gap:
+            self.gaps += 1
+            self.altitude.restart()
+            if self.inertia is not None:
+                self.inertia.identifier.restart()
         thrust = self._thrust_n
         np.multiply(motor_frac, self._fmax, out=thrust)
         self.airborne = airborne = z_up_m > self._airborne_z
@@ -272,16 +283,16 @@ class Flight:
         eta_ddot_d[:] = (ra[0], ra[1] + hdd0, ra[2] + hdd1)
 
         # 2. thrust (eq. 12, mass from eq. 13 / the identifier)
-        u_n = float(self.altitude.update(z_ref, z_up_m, vz_up_m_s, eta, thrust, dt_s)[0])
+        u_n = float(self.altitude.update(z_ref, z_up_m, vz_up_m_s, eta, thrust, dt_s, adapt=not gap)[0])
 
         # 3. torque
         if self.inertia is not None:
-            adapt = airborne and tau_s >= self.excitation_start_s
+            adapt = airborne and tau_s >= self.excitation_start_s and not gap
             tau_applied = inertia_law.tau_eta_from_motor_thrusts_fast(eta, thrust, self._mixer.allocation_rows)
             tau_eta = self.inertia.update(eta, eta_dot, (eta_d, eta_dot_d, eta_ddot_d), tau_applied, dt_s,
                                           adapt=adapt)
         else:
-            adapt = airborne
+            adapt = airborne and not gap
             w_prev = self.mrac.w_hat_eta_n_m
             tau_eta = self.mrac.update(eta, eta_dot, eta_d, dt_s, self._mrac_inertia)
             if not adapt:                      # WindMRAC has no freeze flag: undo this step's update

@@ -38,6 +38,7 @@ estimates are published to the vehicle as NAMED_VALUE_FLOAT (NaN while not valid
 from __future__ import annotations
 
 import dataclasses
+import gc
 import math
 import select
 import signal
@@ -89,7 +90,7 @@ class StepProcessor:
     def __init__(self, exp_cfg: ExperimentConfig, svc_cfg: ServiceConfig) -> None:
         self.cfg = exp_cfg
         self.filters = StateFilters(svc_cfg.filters, NOMINAL_DT_S)
-        self.flight = Flight(exp_cfg, svc_cfg.airframe)
+        self.flight = Flight(exp_cfg, svc_cfg.airframe, gap_s=svc_cfg.link.gap_s)
         self.zero = np.zeros(4)
         self.cmd = self.zero
         self.started = False
@@ -208,6 +209,7 @@ def estimates_extra(proc: StepProcessor, est: Estimates) -> dict:
     """Extra estimates.json keys beside the contract's."""
     return {"paper_law": {"inertia_kg_m2": list(est.inertia_paper_kg_m2), "mass_kg": est.mass_paper_kg},
             "t_flight_s": proc.tau_s if proc.started else None,
+            "gaps": proc.flight.gaps,
             "t_start_s": proc.t_start_s if proc.started else None}
 
 
@@ -387,12 +389,18 @@ class Service:
         wall_start = wall_end = time.perf_counter()
         self._say(f"{cfg.name}: {cfg.experiment.description}; listening on {svc.link.connect} "
                   f"(bound {link.local_address[0]}:{link.local_address[1]}), output in {out}")
+        # Everything allocated so far (the dialect, numpy, filterpy, rerun, configs: ~10^5 objects) lives
+        # for the whole run: freeze it out of the collector's sight, so that a full collection during the
+        # flight scans the loop's few objects instead of stalling one step by ~17 ms.
+        gc.collect()
+        gc.freeze()
         try:
             status, reason, wall_start, wall_end = self._loop(link, proc, times, steps, links, results, event)
         except Exception as exc:  # noqa: BLE001 — keep the outputs, say what broke
             status, reason = "error", f"{type(exc).__name__}: {exc}"
             wall_end = time.perf_counter()
         finally:
+            gc.unfreeze()
             t_last = proc.t_s
             event(t_last, status if status != "completed" else "completed", reason or status)
             try:

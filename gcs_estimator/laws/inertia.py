@@ -69,6 +69,9 @@ ALL_ROWS = (True, True, True)        # free flight
 RIG_ROWS = (False, True, True)       # educational rig: ψ row carries the yaw constraint torque
 PITCH_ROWS = (False, True, False)    # pitch-only experiment
 ROLL_ROWS = (False, False, True)     # roll-only experiment
+# after a restart mid-flight (a gap in the samples), the filters' start error must decay to e^-6 (0.25 %)
+# before the identifier learns again
+RESTART_WARMUP_TAU = 6.0
 
 
 def _vec3(x, name: str) -> tuple[float, float, float]:
@@ -258,6 +261,7 @@ class LagAwareIdentifier:
         self._r = config.residual_std_n_m ** 2
         self._rows = np.asarray(config.rows)
         self.regressor = FilteredRegressor(config.bandwidth_rad_s, fast=fast)
+        self._warmup_s = config.warmup_s       # longer after a restart (see :meth:`restart`)
         self.excitation = ExcitationMonitor(ExcitationConfig(
             rel_std_threshold=config.rel_std_threshold,
             window_s=config.forgetting_time_s,
@@ -272,6 +276,14 @@ class LagAwareIdentifier:
         self._hi = tuple(bounds.upper)
         self._forget_key = None
 
+    def restart(self) -> None:
+        """After a gap in the samples: the filters start again from the next sample (as if its past were
+        constant), and learn only once that start's error has decayed — after ``warmup_s``, and at least
+        RESTART_WARMUP_TAU filter time constants (mid-manoeuvre the past was not constant, unlike on the
+        ground before take-off); p̂, P and the excitation window are kept."""
+        self.regressor.reset()
+        self._warmup_s = max(self.config.warmup_s, RESTART_WARMUP_TAU / self.config.bandwidth_rad_s)
+
     def update(self, eta, eta_dot, tau_eta_applied_n_m, dt_s: float, learn: bool = True) -> np.ndarray:
         """Add the sample at t_k (η, η̇, applied τ_η); returns p̂ (kg m²).
 
@@ -284,7 +296,7 @@ class LagAwareIdentifier:
             self.update_fast(eta, eta_dot, tau_eta_applied_n_m, dt_s, learn)
             return self.p_hat.copy()
         y_f, tau_f = self.regressor.update(eta, eta_dot, tau_eta_applied_n_m, dt_s)
-        if not learn or self.regressor.age_s < self.config.warmup_s:
+        if not learn or self.regressor.age_s < self._warmup_s:
             return self.p_hat.copy()
         y = y_f[self._rows]
         t = tau_f[self._rows]
@@ -313,7 +325,7 @@ class LagAwareIdentifier:
         closed form). p̂ lands in ``self.p_hat`` (a new array when it changes). dt_s already checked."""
         reg = self.regressor
         reg.update(eta, eta_dot, tau_eta_applied_n_m, dt_s)
-        if not learn or reg.age_s < self.config.warmup_s:
+        if not learn or reg.age_s < self._warmup_s:
             return
         yl, tl = reg.y_f_list, reg.tau_f_list
         ys = [yl[3 * i:3 * i + 3] for i in self._idx]

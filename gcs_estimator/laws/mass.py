@@ -218,6 +218,12 @@ class MassIdentifier:
     def std_kg(self) -> float:
         return self._std
 
+    def restart(self) -> None:
+        """After a gap in the samples: the filters start again from the next sample and the RLS learns
+        only after ``settle_s`` of airborne time again; m̂, P and the residual variance are kept."""
+        self._init = False
+        self.airborne_s = 0.0
+
     @property
     def valid(self) -> bool:
         g = self.gains
@@ -322,8 +328,14 @@ class AltitudeLaw:
     def identifier_valid(self) -> bool:
         return self.identifier.valid
 
-    def update(self, z_ref, z_up_m: float, vz_up_m_s: float, eta, motor_thrust_n, dt_s: float) -> np.ndarray:
-        """z_ref = (z_d, ż_d, z̈_d) (m, m/s, m/s², z up); returns array [u N]."""
+    def restart(self) -> None:
+        """A gap in the samples: the identifier's filters restart (:meth:`MassIdentifier.restart`)."""
+        self.identifier.restart()
+
+    def update(self, z_ref, z_up_m: float, vz_up_m_s: float, eta, motor_thrust_n, dt_s: float,
+               adapt: bool = True) -> np.ndarray:
+        """z_ref = (z_d, ż_d, z̈_d) (m, m/s, m/s², z up); returns array [u N]. ``adapt=False`` (a step
+        across a gap in the samples, see :meth:`restart`) controls without moving the gradient estimate."""
         g = self.gains
         zd, dzd, ddzd = (float(x) for x in z_ref)
         e = zd - float(z_up_m)                       # ξ̃
@@ -340,7 +352,7 @@ class AltitudeLaw:
             self.gradient.reset(self.mass_kg)
             self._was_valid = True
         else:
-            if airborne:                              # on the ground the model lacks the ground force
+            if airborne and adapt:                    # on the ground the model lacks the ground force
                 self.gradient.update(y_xi, s, dt_s)
             self.mass_kg = self.gradient.mass_kg
 
