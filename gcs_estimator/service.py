@@ -25,6 +25,7 @@ Stops:
 - link_lost    nothing from the vehicle for ``link_lost_timeout_s``: no more steps (adaptation frozen),
                one disarm attempt, outputs completed;
 - interrupted  SIGINT (Ctrl-C) / SIGTERM: the current step finishes, disarm, outputs completed;
+(completed and interrupted runs disarm with the link's ``command_retries``, a lost link with one attempt)
 - error        anything else (e.g. arming refused), with the reason.
 
 Outputs (``--out DIR``): estimates.json, timeseries.csv, link.csv, run.log, meta.json and plots
@@ -418,7 +419,9 @@ class Service:
                 pass
             try:
                 if link.vehicle_address is not None:
-                    link.disarm(retries=0)
+                    # a lost ACK (or command) must not leave it armed until its failsafe: retry as for
+                    # arming, except when the vehicle is already gone
+                    link.disarm(retries=0 if status == "link_lost" else None)
                     disarm_note = "disarmed"
             except (LinkError, OSError) as exc:
                 disarm_note = f"disarm attempted, no confirmation ({exc})"

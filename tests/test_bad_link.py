@@ -7,6 +7,9 @@ Iyy is within the identification tolerance (2 %), every impairment shows in the 
 that received it, no step reaches the laws twice, the lockstep keep-alive (not the vehicle's 0.25 s
 re-send) recovers from lost datagrams, and the log replays to the same estimates.
 
+The same flight with the vehicle in real time (its own clock: losses become longer dt, not waits)
+converges too, without a gap and without the vehicle's failsafe.
+
 How much wall time the impairments cost is a benchmark figure, not a test: bench/bench_bad_link.py.
 """
 from __future__ import annotations
@@ -208,7 +211,7 @@ def test_vehicle_resends_its_pending_step_on_a_repeated_previous_command(tmp_pat
 
 
 # --- end to end ------------------------------------------------------------------------------------
-def _fly(tmp_path: Path, exp_file: Path, imp: Impairment | None):
+def _fly(tmp_path: Path, exp_file: Path, imp: Impairment | None, lockstep: bool = True):
     out = tmp_path / "out"
     exp, svc, veh_path, scen = prepare(exp_file, DEFAULT, None, None, None, out)
     service = Service(exp, svc, out, progress=None, connect_timeout_s=20.0)
@@ -219,7 +222,7 @@ def _fly(tmp_path: Path, exp_file: Path, imp: Impairment | None):
         target = free_udp_port()
         relay = start_relay_process(service.local_address[1], target, tmp_path / "relay.json", seed=RELAY_SEED,
                                     imp=imp, max_duration_s=90.0)
-    sim = start_sim_vehicle(veh_path, scen, port=target, lockstep=True, log_dir=out / "vehicle")
+    sim = start_sim_vehicle(veh_path, scen, port=target, lockstep=lockstep, log_dir=out / "vehicle")
     relay_stats = {}
     try:
         assert wait_for(lambda: (out / "vehicle" / "truth.json").exists(), 15.0), "vehicle wrote no truth.json"
@@ -290,3 +293,29 @@ def test_pitch_inertia_converges_through_a_bad_link(tmp_path):
     assert again.status == "completed"
     np.testing.assert_allclose(again.estimates.inertia_kg_m2, e1["inertia_kg_m2"], rtol=1e-12)
     assert again.rejects == e1["link"]["rejected"]
+
+
+@pytest.mark.timeout(120)
+def test_pitch_inertia_converges_through_a_bad_link_in_real_time(tmp_path):
+    """GIVEN the vehicle in real time (250 Hz, its own clock: a lost command means it flies the previous
+    one, a lost step is simply missing) and the same impairments each way
+    WHEN the shortened pitch_inertia experiment flies through the relay
+    THEN it completes, Iyy is valid and within the identification tolerance (2 %), the losses show as
+    longer dt on the ground (never as a gap: 5 % loss at 250 Hz leaves at most a few steps out), and
+    the vehicle never fell back to its failsafe."""
+    exp_file = short_experiment(tmp_path, "pitch_inertia")
+    summary, e, truth, veh, relay, out = _fly(tmp_path, exp_file, BAD, lockstep=False)
+    true_iyy = truth["inertia_kg_m2"][1]
+    err = (e["inertia_kg_m2"][1] - true_iyy) / true_iyy
+    ts = load_timeseries(out / "timeseries.csv")
+    dt = np.diff(ts["t_s"])
+    print(f"\nreal time, bad link: {summary.wall_time_s:.1f} s wall, {summary.steps} steps, Iyy err {100 * err:+.3f} %, "
+          f"dt max {1e3 * dt.max():.0f} ms, steps missing {int(np.sum(np.round(dt / 0.004)) - len(dt))}")
+    print(f"relay up {relay['up']}\nrelay down {relay['down']}\ngcs: {e['link']}")
+    assert summary.status == "completed", summary.reason
+    assert e["valid"]["inertia_kg_m2"][1] is True
+    assert abs(err) < 0.02
+    assert relay["down"]["dropped"] > 0 and relay["up"]["dropped"] > 0
+    assert dt.max() > 0.0075                      # some steps were lost on the way down ...
+    assert e["gaps"] == 0 and dt.max() < 0.05     # ... none long enough to be a gap
+    assert veh["failsafes"] == 0
