@@ -64,9 +64,9 @@ PARAM_COLUMNS: dict[str, tuple[str, str | None, str | None]] = {
     "iyy": ("iyy_kg_m2", "iyy_std", "iyy_paper"),
     "izz": ("izz_kg_m2", "izz_std", "izz_paper"),
     "mass": ("mass_kg", "mass_std", "mass_paper"),
-    "wind_x": ("wind_x_n_m", None, None),
-    "wind_y": ("wind_y_n_m", None, None),
-    "wind_z": ("wind_z_n_m", None, None),
+    "wind_x": ("wind_x_n_m", "wind_x_std", None),
+    "wind_y": ("wind_y_n_m", "wind_y_std", None),
+    "wind_z": ("wind_z_n_m", "wind_z_std", None),
 }
 # the series (in order) of each /params/<key> entity: estimate, then ±2σ band and paper law where they exist
 PARAM_SERIES: dict[str, tuple[str, ...]] = {

@@ -71,6 +71,10 @@ _C_ISTD = COL["ixx_std"]
 _C_M = COL["mass_kg"]
 _C_MSTD = COL["mass_std"]
 _C_W = COL["wind_x_n_m"]
+_C_WSTD = COL["wind_x_std"]
+# s, the time constant of the running mean and spread of the wind estimate (its ±2σ band): an MRAC has
+# no covariance, so the band is how much Ŵ itself still moves — wide while converging, the noise after
+WIND_SPREAD_S = 2.0
 _C_IP = COL["ixx_paper"]
 _C_MP = COL["mass_paper"]
 assert _C_ETA_D + 3 == _C_ETA and _C_ETA + 3 == _C_ETA_DOT and _C_MOT + 4 == _C_CMD
@@ -85,6 +89,7 @@ class Estimates:
     mass_kg: float
     mass_std_kg: float
     wind_torque_n_m: tuple[float, float, float]
+    wind_std_n_m: tuple[float, float, float]      # spread of Ŵ over ~WIND_SPREAD_S (NaN before adapting)
     valid_inertia: tuple[bool, bool, bool]
     valid_mass: bool
     valid_wind: tuple[bool, bool, bool]
@@ -212,6 +217,8 @@ class Flight:
         self.adapting_s = 0.0          # s airborne with adaptation on
         self.saturated_steps = 0
         self.gaps = 0                  # steps that followed a gap longer than gap_s
+        self._w_mean: list[float] | None = None    # running mean / variance of Ŵ (FRD body), N m, N² m²
+        self._w_var: list[float] | None = None
         self.cmd_frac = np.zeros(4)    # the last command (fractions of max thrust)
         self._thrust_n = np.zeros(4)
         self._eta_d = np.zeros(3)
@@ -297,6 +304,8 @@ class Flight:
             tau_eta = self.mrac.update(eta, eta_dot, eta_d, dt_s, self._mrac_inertia)
             if not adapt:                      # WindMRAC has no freeze flag: undo this step's update
                 self.mrac.w_hat_eta_n_m = w_prev
+            else:
+                self._wind_spread(dt_s, eta)
         if adapt:
             self.adapting_s += dt_s
         t_eta = self._tau_eta
@@ -311,6 +320,25 @@ class Flight:
         if row is not None:
             self._fill_row(row, z_ref, eta, eta_dot, z_up_m, vz_up_m_s, pos_ned_m, motor_frac)
         return self.cmd_frac
+
+    def _wind_spread(self, dt_s: float, eta) -> None:
+        """Running mean and variance of Ŵ (FRD body) with time constant WIND_SPREAD_S (EWMA, on floats)."""
+        w = self.mrac.wind_body_n_m(eta).tolist()
+        m, v = self._w_mean, self._w_var
+        if m is None:
+            self._w_mean, self._w_var = w, [0.0, 0.0, 0.0]
+            return
+        a = min(1.0, dt_s / WIND_SPREAD_S)
+        for k in range(3):
+            d = w[k] - m[k]
+            m[k] += a * d
+            v[k] = (1.0 - a) * (v[k] + a * d * d)
+
+    @property
+    def wind_std_n_m(self) -> tuple[float, float, float]:
+        if self._w_var is None:
+            return NAN3
+        return tuple(math.sqrt(x) for x in self._w_var)
 
     def _fill_row(self, row, z_ref, eta, eta_dot, z_up_m, vz_up_m_s, pos_ned_m, motor_frac) -> None:
         row[_C_ETA_D:_C_ETA_D + 3] = self._eta_d
@@ -338,11 +366,13 @@ class Flight:
             row[_C_ISTD:_C_ISTD + 3] = self._std
             row[_C_IP:_C_IP + 3] = self.inertia.gradient.p_hat if self.paper_flies_attitude else math.nan
             row[_C_W:_C_W + 3] = math.nan
+            row[_C_WSTD:_C_WSTD + 3] = math.nan
         else:
             row[_C_I:_C_I + 3] = math.nan
             row[_C_ISTD:_C_ISTD + 3] = math.nan
             row[_C_IP:_C_IP + 3] = math.nan
             row[_C_W:_C_W + 3] = self.mrac.wind_body_n_m(eta)
+            row[_C_WSTD:_C_WSTD + 3] = self.wind_std_n_m
 
     # --- read-outs -----------------------------------------------------------------------------
     def estimates(self) -> Estimates:
@@ -370,6 +400,7 @@ class Flight:
             m_ours, m_paper = float(alt.mass_kg), math.nan
         return Estimates(inertia_kg_m2=p, inertia_std_kg_m2=std, mass_kg=m_ours,
                          mass_std_kg=float(alt.identifier.std_kg), wind_torque_n_m=w,
+                         wind_std_n_m=self.wind_std_n_m if self.mrac is not None else NAN3,
                          valid_inertia=v_i, valid_mass=bool(alt.identifier_valid) and self.steps > 0,
                          valid_wind=v_w, inertia_paper_kg_m2=p_paper,
                          mass_paper_kg=m_paper)

@@ -177,7 +177,8 @@ def plot_wind(ts: dict, truth: dict | None, path: Path) -> Path | None:
     true_w = _truth_vec3(truth, "wind_torque_n_m")
     fig, axes = _new_figure(3, "Wind torque estimate (FRD body axes)")
     for k, (ax, (label, c)) in enumerate(zip(axes, cols)):
-        ax.plot(t[s], ts[c][s], color="tab:blue", lw=1.3, label="estimate")
+        std = ts.get(c.replace("_n_m", "_std"))      # the estimate's own spread (older runs: absent)
+        _estimate_with_band(ax, t, ts[c], std, "estimate", "tab:blue")
         if true_w is not None:
             ax.axhline(true_w[k], **_TRUTH_STYLE)
         _finish(ax, f"τ_wind {label} (N·m)")

@@ -25,6 +25,7 @@ STEP_COLUMNS: tuple[str, ...] = (
     "ixx_std", "iyy_std", "izz_std",          # their 1-sigma (excitation measure / covariance)
     "mass_kg", "mass_std",                    # mass estimate and 1-sigma
     "wind_x_n_m", "wind_y_n_m", "wind_z_n_m",  # wind torque estimate, FRD body
+    "wind_x_std", "wind_y_std", "wind_z_std",  # its spread over the last WIND_SPREAD_S (an MRAC has no covariance)
     "ixx_paper", "iyy_paper", "izz_paper",    # the paper's gradient law (11), run alongside
     "mass_paper",                             # the paper's gradient law (13)
 )

@@ -62,6 +62,7 @@ SYNC_PERIOD_S = 1.0    # wall-clock period of fsync and estimates.json rewrite
 _INERTIA_COLS = ("ixx_kg_m2", "iyy_kg_m2", "izz_kg_m2")
 _INERTIA_STD_COLS = ("ixx_std", "iyy_std", "izz_std")
 _WIND_COLS = ("wind_x_n_m", "wind_y_n_m", "wind_z_n_m")
+_WIND_STD_COLS = ("wind_x_std", "wind_y_std", "wind_z_std")
 _CSV_FMT = "%.10g"     # 10 significant digits: t_s to 1 µs up to ~1e4 s, estimates far below noise
 
 
@@ -96,7 +97,7 @@ def _flag1(name: str, v) -> bool:
 
 
 def estimates_document(inertia_kg_m2, mass_kg, wind_torque_n_m, valid_inertia, valid_mass, valid_wind,
-                       std_inertia=(math.nan,) * 3, std_mass=math.nan) -> dict:
+                       std_inertia=(math.nan,) * 3, std_mass=math.nan, std_wind=(math.nan,) * 3) -> dict:
     """The contract's estimates.json body (before extra keys). NaN → null and valid false."""
     inertia = _vec3("inertia_kg_m2", inertia_kg_m2)
     wind = _vec3("wind_torque_n_m", wind_torque_n_m)
@@ -116,6 +117,7 @@ def estimates_document(inertia_kg_m2, mass_kg, wind_torque_n_m, valid_inertia, v
         "std": {
             "inertia_kg_m2": [_finite_or_none(x) for x in _vec3("std", std_inertia)],
             "mass_kg": _finite_or_none(std_mass),
+            "wind_torque_n_m": [_finite_or_none(x) for x in _vec3("std", std_wind)],
         },
     }
 
@@ -298,11 +300,12 @@ class RunResults:
     def _t_last(self) -> float:
         return float(self._last_row[COL["t_s"]]) if self._last_row is not None else math.nan
 
-    def _row_std(self) -> tuple[np.ndarray, float]:
+    def _row_std(self) -> tuple[np.ndarray, float, np.ndarray]:
         if self._last_row is None:
-            return np.full(3, math.nan), math.nan
+            return np.full(3, math.nan), math.nan, np.full(3, math.nan)
         r = self._last_row
-        return np.array([r[COL[c]] for c in _INERTIA_STD_COLS]), float(r[COL["mass_std"]])
+        return (np.array([r[COL[c]] for c in _INERTIA_STD_COLS]), float(r[COL["mass_std"]]),
+                np.array([r[COL[c]] for c in _WIND_STD_COLS]))
 
     def _maybe_sync(self) -> None:
         if self._clock() - self._last_sync >= SYNC_PERIOD_S:

@@ -4,12 +4,8 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import sys
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+import tomllib
 from pathlib import Path
 
 import pytest

@@ -183,6 +183,14 @@ def test_wind_torque_converges(tmp_path, vehicle):
     assert e["valid"]["wind_torque_n_m"] == [True, True, False]     # the rig holds yaw: z not observable
     for k in range(2):
         assert rel_err(e["wind_torque_n_m"][k], w_true[k]) < 0.05, k
+    # the ±2σ band (the estimate's own spread over the last ~2 s) has settled: narrower than the 5 %
+    # tolerance, and the truth inside band + tolerance. Earlier, while Ŵ converged, it was wider.
+    std = e["std"]["wind_torque_n_m"]
+    ts = load_timeseries(out / "timeseries.csv")
+    for k, c in enumerate(("wind_x_std", "wind_y_std")):
+        assert 0.0 < 2.0 * std[k] < 0.05 * abs(w_true[k]), (k, std[k])
+        assert abs(e["wind_torque_n_m"][k] - w_true[k]) < 2.0 * std[k] + 0.05 * abs(w_true[k])
+        assert np.nanmax(ts[c]) > 3.0 * std[k]
 
 
 @pytest.mark.timeout(60)
