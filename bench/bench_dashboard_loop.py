@@ -5,6 +5,8 @@ loopback, flying pitch_inertia shortened to ``--seconds`` of vehicle time (excit
 case:
 
 * ``none``     — no dashboard sink at all;
+* ``none-sync-results`` — no dashboard, and the results writer (CSV formatting, fsync) on the loop thread,
+                 as before gcs_estimator/results_worker.py;
 * ``threaded`` — the Dashboard as shipped (mode "off": dashboard.rrd only), Rerun work on its worker thread;
 * ``threaded-5ms`` — the same, but leaving Python's GIL switch interval at its default 5 ms;
 * ``sync``     — the same Dashboard with ``threaded=False`` (Rerun work inside RowBuffer.commit, on the loop:
@@ -44,7 +46,7 @@ from gcs_estimator.experiment_config import load_experiment_config, to_toml, wit
 from gcs_estimator.service import Service  # noqa: E402
 from netutil import start_sim_vehicle, stop_process, wait_for  # noqa: E402
 
-CASES = ("none", "threaded", "threaded-5ms", "sync")
+CASES = ("none", "none-sync-results", "threaded", "threaded-5ms", "sync")
 
 
 def run_case(case: str, seconds: float, rate: float, root: Path) -> dict:
@@ -55,11 +57,12 @@ def run_case(case: str, seconds: float, rate: float, root: Path) -> dict:
     out = root / case
     exp, svc, veh, scen = prepare(exp_file, None, None, None, None, out)
     service = Service(exp, svc, out, progress=None, connect_timeout_s=20.0)
+    service.results_thread = case != "none-sync-results"
     dash_box = {}
     real_open = service_mod.open_dashboard
 
     def open_dash(*a, **k):
-        if case == "none":
+        if case.startswith("none"):
             return None
         opts = {"threaded": case.startswith("threaded")}
         if case == "threaded-5ms":

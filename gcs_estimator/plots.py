@@ -173,7 +173,6 @@ def plot_wind(ts: dict, truth: dict | None, path: Path) -> Path | None:
     if not _has(ts, *(c for _, c in cols)):
         return None
     t = ts["t_s"]
-    s = _decimate(len(t))
     true_w = _truth_vec3(truth, "wind_torque_n_m")
     fig, axes = _new_figure(3, "Wind torque estimate (FRD body axes)")
     for k, (ax, (label, c)) in enumerate(zip(axes, cols)):

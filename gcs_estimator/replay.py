@@ -4,7 +4,7 @@ The telemetry log (``telemetry.tlog``, written by the link during a run) holds e
 from the vehicle, in arrival order. Replay feeds the vehicle's messages (system 1) through a fresh
 :class:`~gcs_estimator.telemetry.TelemetryAssembler` — the same rejection rules, with dt_min_s/dt_max_s
 from the service configuration — tracks the armed flag from the vehicle's HEARTBEATs as the live link
-does, and runs the same :class:`~gcs_estimator.service.StepProcessor` (filters → flight → mixer) on
+does, and runs the same :class:`~gcs_estimator.step_processor.StepProcessor` (filters → flight → mixer) on
 every accepted step. Everything the laws use is in the log: attitude, rates, position and the thrusts
 the vehicle applied (ACTUATOR_OUTPUT_STATUS); the references are functions of the flight time (and
 of the logged position). So the replay recomputes the live estimates — bit for bit when the
@@ -32,7 +32,7 @@ from .experiment_config import ExperimentConfig
 from .flight import Estimates
 from .records import Event, RowBuffer
 from .results import RunResults
-from .service import StepProcessor, estimates_extra, format_progress, open_dashboard, write_effective_configs
+from .step_processor import StepProcessor, estimates_extra, format_progress, open_dashboard, write_effective_configs
 from .telemetry import ACCEPTED, TelemetryAssembler
 from .tlog import iter_tlog
 

@@ -38,7 +38,6 @@ estimates are published to the vehicle as NAMED_VALUE_FLOAT (NaN while not valid
 
 from __future__ import annotations
 
-import dataclasses
 import gc
 import math
 import select
@@ -48,212 +47,33 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, TextIO
+from typing import TextIO
 
 import numpy as np
 
 from . import telemetry as tm
 from .config import ServiceConfig
-from .experiment_config import ExperimentConfig, dump_toml, to_toml
-from .filters import StateFilters
-from .flight import Estimates, Flight
+from .experiment_config import ExperimentConfig
+from .flight import Estimates
 from .link import ACCEPTED, LINK_LOST, REJECTED, CommandError, GcsLink, LinkError
-from .records import COL, LINK_COLUMNS, Event, RowBuffer
+from .records import LINK_COLUMNS, Event, RowBuffer
 from .results import RunResults
+from .results_worker import ResultsWorker
+from .stage_times import STAGES, StageTimes
+from .step_processor import (NOMINAL_DT_S, StepProcessor, estimates_extra, format_progress, open_dashboard,
+                             write_effective_configs)
 
 __all__ = ["StepProcessor", "StageTimes", "Service", "RunSummary", "STAGES", "estimates_extra",
            "format_progress", "write_effective_configs"]
 
-STAGES = ("recv_parse", "filter", "laws", "send", "latency", "wait")
-STAGE_TEXT = {"recv_parse": "recv/parse", "filter": "filter", "laws": "laws+mixer", "send": "send",
-              "latency": "telemetry→command", "wait": "wait for vehicle"}
-TIMES_CAPACITY = 1 << 18          # steps kept for the percentiles (~17 min at 250 Hz)
-HIST_EDGES_US = (0, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000, math.inf)
 # Waiting for the next step: busy-poll the socket this long before blocking in poll(). In lockstep the
 # vehicle answers within ~0.1–0.2 ms, so the service rarely sleeps: no wake-up latency, and its core and
 # caches stay warm (measured on 2 cores: 5.0× → 6.0× real time at 500 Hz, the vehicle not starved — it
 # runs on the other core). Bounded, so a real-time vehicle (a step every 2 ms at 500 Hz) costs ≤ 25 % CPU.
 SPIN_BEFORE_BLOCK_S = 0.0005
-NOMINAL_DT_S = 0.004              # filter design before the first dt is known (re-designed per dt)
 _T = tm.T_S
 _DT = tm.DT_S
 _RESTART = tm.RESTART
-
-
-# --- the shared per-sample pipeline (live and replay) ------------------------------------------
-class StepProcessor:
-    """Accepted sample (+ the vehicle's armed flag) → filters → flight → command. No I/O.
-
-    Used unchanged by the live service and by replay.py, so both compute bit-for-bit the same rows and
-    estimates from the same telemetry.
-    """
-
-    def __init__(self, exp_cfg: ExperimentConfig, svc_cfg: ServiceConfig) -> None:
-        self.cfg = exp_cfg
-        self.filters = StateFilters(svc_cfg.filters, NOMINAL_DT_S)
-        self.flight = Flight(exp_cfg, svc_cfg.airframe, gap_s=svc_cfg.link.gap_s)
-        self.zero = np.zeros(4)
-        self.cmd = self.zero
-        self.started = False
-        self.t_start_s = math.nan      # vehicle time of the flight's first step
-        self.tau_s = 0.0               # flight time of the last step
-        self.t_s = math.nan            # vehicle time of the last sample
-        self.done = False
-
-    def on_sample(self, sample: np.ndarray, armed: bool, row: np.ndarray | None) -> tuple[np.ndarray, bool]:
-        """Returns (command fractions, row_filled). Call for every ACCEPTED sample, in order.
-        ``armed``: the vehicle's last HEARTBEAT (in stream order) said armed."""
-        self.filters.update(sample)
-        return self.on_sample_filtered(sample, armed, row)
-
-    def on_sample_filtered(self, sample: np.ndarray, armed: bool, row: np.ndarray | None) -> tuple[np.ndarray, bool]:
-        """:meth:`on_sample` after ``self.filters.update(sample)`` (the service times the two apart)."""
-        t = float(sample[_T])
-        self.t_s = t
-        if not self.started:
-            if not armed:
-                return self.zero, False
-            self.started = True
-            self.t_start_s = t
-        if sample[_RESTART] != 0.0:       # a new time chain: dt unknown, the filters re-initialised
-            return self.cmd, False
-        tau = t - self.t_start_s
-        self.tau_s = tau
-        if self.flight.done(tau):
-            self.done = True
-            return self.cmd, False
-        f = self.filters
-        vz = f.vertical_state
-        self.cmd = self.flight.step(tau, float(sample[_DT]), f.eta_rad, f.eta_dot_rad_s, float(vz[0]), float(vz[1]),
-                                    sample[tm.POS_NED_M], sample[tm.VEL_NED_M_S], sample[tm.MOTOR_FRAC], row)
-        if row is not None:
-            row[COL["t_s"]] = t
-        return self.cmd, row is not None
-
-
-# --- timing --------------------------------------------------------------------------------------
-class StageTimes:
-    """Per-stage durations (s) in preallocated ring arrays; percentiles and a histogram at the end."""
-
-    def __init__(self, capacity: int = TIMES_CAPACITY) -> None:
-        self.capacity = capacity
-        self.buf = np.zeros((len(STAGES), capacity))
-        self.rows = [self.buf[i] for i in range(len(STAGES))]
-        self.n = 0
-        self.max_s = np.zeros(len(STAGES))
-
-    def window(self, i_stage: int, last: int) -> np.ndarray:
-        """The last ``last`` durations of a stage (chronological order not kept across the wrap)."""
-        n = min(self.n, self.capacity, last)
-        if n <= 0:
-            return np.empty(0)
-        end = self.n % self.capacity
-        r = self.rows[i_stage]
-        if end >= n:
-            return r[end - n:end]
-        return np.concatenate([r[self.capacity - (n - end):], r[:end]])
-
-    def summary(self) -> dict[str, dict[str, float]]:
-        n = min(self.n, self.capacity)
-        out = {}
-        for i, name in enumerate(STAGES):
-            d = self.rows[i][:n]
-            if n == 0:
-                out[name] = {"n": 0}
-                continue
-            us = d * 1e6
-            hist, _ = np.histogram(us, bins=np.array(HIST_EDGES_US[:-1] + (1e12,)))
-            out[name] = {"n": int(n), "mean_us": float(us.mean()), "p50_us": float(np.percentile(us, 50)),
-                         "p90_us": float(np.percentile(us, 90)), "p99_us": float(np.percentile(us, 99)),
-                         "max_us": float(us.max()), "hist": [int(h) for h in hist]}
-        return out
-
-    @staticmethod
-    def format(summary: dict) -> list[str]:
-        edges = HIST_EDGES_US
-        labels = [f"<{int(edges[i + 1])}" if math.isfinite(edges[i + 1]) else f">={int(edges[i])}"
-                  for i in range(len(edges) - 1)]
-        lines = [f"{'stage (µs)':<20s}{'mean':>8s}{'p50':>8s}{'p90':>8s}{'p99':>8s}{'max':>9s}   histogram "
-                 + " ".join(labels)]
-        for name in STAGES:
-            s = summary.get(name, {})
-            if not s.get("n"):
-                continue
-            lines.append(f"{STAGE_TEXT[name]:<20s}{s['mean_us']:8.1f}{s['p50_us']:8.1f}{s['p90_us']:8.1f}"
-                         f"{s['p99_us']:8.1f}{s['max_us']:9.0f}   " + " ".join(str(h) for h in s["hist"]))
-        return lines
-
-
-# --- helpers -------------------------------------------------------------------------------------
-def _fmt(x: float, ok: bool, spec: str) -> str:
-    if not math.isfinite(x):
-        return "—"
-    return format(x, spec) + ("" if ok else "?")
-
-
-def format_progress(t_s: float, phase: str, est: Estimates, cfg: ExperimentConfig, rtf: float | None) -> str:
-    """One progress line: vehicle time, phase, the estimates (``?`` = not valid yet)."""
-    parts = [f"t={t_s:7.1f} s", f"{phase:<10s}"]
-    if cfg.inertia is not None:
-        i, v = est.inertia_kg_m2, est.valid_inertia
-        parts.append("I=[" + ", ".join(_fmt(i[k], v[k], ".5f") for k in range(3)) + "] kg·m²")
-    parts.append(f"m={_fmt(est.mass_kg, est.valid_mass, '.4f')} kg")
-    if cfg.mrac is not None:
-        w, v = est.wind_torque_n_m, est.valid_wind
-        parts.append("wind=[" + ", ".join(_fmt(w[k], v[k], "+.4f") for k in range(3)) + "] N·m")
-    if rtf is not None and math.isfinite(rtf):
-        parts.append(f"{rtf:5.1f}× real time")
-    return "  ".join(parts)
-
-
-def estimates_extra(proc: StepProcessor, est: Estimates) -> dict:
-    """Extra estimates.json keys beside the contract's."""
-    return {"paper_law": {"inertia_kg_m2": list(est.inertia_paper_kg_m2), "mass_kg": est.mass_paper_kg},
-            "t_flight_s": proc.tau_s if proc.started else None,
-            "gaps": proc.flight.gaps,
-            "t_start_s": proc.t_start_s if proc.started else None}
-
-
-def write_effective_configs(out_dir: Path, exp_cfg: ExperimentConfig, svc_cfg: ServiceConfig) -> None:
-    """experiment.toml and service.toml as flown (replay.py reads them by default)."""
-    (out_dir / "experiment.toml").write_text(
-        f"# effective experiment configuration of this run (from {exp_cfg.source})\n" + to_toml(exp_cfg),
-        encoding="utf-8")
-    (out_dir / "service.toml").write_text("# effective service configuration of this run\n"
-                                          + dump_toml(dataclasses.asdict(svc_cfg)), encoding="utf-8")
-
-
-def open_dashboard(out_dir: Path, mode: str, exp_cfg: ExperimentConfig, truth: dict | None,
-                   arm_length_m: float, on_error: Callable[[str], None], *, truth_in_recording: bool = False,
-                   **options):
-    """The Dashboard sink, or None (the failure is reported) when Rerun is not available.
-    ``truth_in_recording``: the simulator logs its own truth into the recording (no /truth/ from here);
-    ``options``: more Dashboard keywords (recording_id, grpc_port)."""
-    try:
-        from .dashboard import Dashboard
-        return Dashboard(out_dir, mode=mode, experiment_name=exp_cfg.name, rig_mode=exp_cfg.experiment.rig_mode,
-                         truth=None if truth_in_recording else dashboard_truth(truth), arm_length_m=arm_length_m,
-                         **options)
-    except Exception as exc:  # noqa: BLE001 — the dashboard is optional; the results are not
-        on_error(f"dashboard not available: {type(exc).__name__}: {exc}")
-        return None
-
-
-def dashboard_truth(truth: dict | None) -> dict | None:
-    """results/plots truth dict → the Dashboard's {"ixx": .., "mass": .., "wind_x": ..} (final values)."""
-    if not truth:
-        return None
-    out = {}
-    i = truth.get("inertia_kg_m2")
-    if i is not None:
-        out.update(ixx=i[0], iyy=i[1], izz=i[2])
-    m = truth.get("mass_kg")
-    if m is not None:
-        out["mass"] = float(m) if np.ndim(m) == 0 else float(sorted(m)[0][1])
-    w = truth.get("wind_torque_n_m")
-    if w is not None:
-        out.update(wind_x=w[0], wind_y=w[1], wind_z=w[2])
-    return out
 
 
 @dataclass
@@ -323,6 +143,7 @@ class Service:
         self.install_signal_handlers = install_signal_handlers
         self.stop_requested: str | None = None
         self.dashboard_options: dict = {}      # more open_dashboard keywords (experiment.py: recording id, port)
+        self.results_thread = True             # False: RunResults on the loop thread (the benchmarks' baseline)
         # bind now, so a caller can start the vehicle after construction (udpin:HOST:0 picks a free port)
         self.link = GcsLink(svc_cfg.link, tlog_path=self.out_dir / "telemetry.tlog")
 
@@ -358,9 +179,11 @@ class Service:
         write_effective_configs(out, cfg, svc)
         meta = {"experiment_source": cfg.source, "connect": svc.link.connect, "airframe": svc.airframe,
                 "rig_mode": cfg.experiment.rig_mode, "duration_s": cfg.experiment.duration_s, **self.meta}
-        results = RunResults(out, cfg.name, meta)
+        plain = RunResults(out, cfg.name, meta)
         if self.truth:
-            results.set_truth(self.truth)
+            plain.set_truth(self.truth)
+        # CSV formatting and fsync off the loop thread
+        results = ResultsWorker(plain) if self.results_thread else plain
         events: list = [results]
 
         def event(t_s: float, kind: str, text: str) -> None:
@@ -454,7 +277,7 @@ class Service:
         return run
 
     def _loop(self, link: GcsLink, proc: StepProcessor, times: StageTimes, steps: RowBuffer, links: RowBuffer,
-              results: RunResults, event) -> tuple[str, str, float, float]:
+              results: ResultsWorker | RunResults, event) -> tuple[str, str, float, float]:
         cfg = self.exp_cfg
         pc = time.perf_counter
         adapter = _LinkAdapter(link)

@@ -15,6 +15,7 @@ How much wall time the impairments cost is a benchmark figure, not a test: bench
 from __future__ import annotations
 
 import json
+import re
 import socket
 import struct
 import time
@@ -255,7 +256,7 @@ def test_pitch_inertia_converges_through_a_bad_link(tmp_path):
           f"({bad.wall_time_s / clean.wall_time_s:.2f}x clean)")
     print(f"relay up {relay['up']}\nrelay down {relay['down']}")
     print(f"gcs: {g}")
-    print(f"vehicle: " + " ".join(f"{k}={v1[k]}" for k in ("rx_datagrams", "bad_data", "truncated", "actuator_stale",
+    print("vehicle: " + " ".join(f"{k}={v1[k]}" for k in ("rx_datagrams", "bad_data", "truncated", "actuator_stale",
                                                           "actuator_accepted", "lockstep_resends", "lockstep_nudges")))
     assert clean.status == "completed" and bad.status == "completed", bad.reason
     assert e1["valid"]["inertia_kg_m2"][1] is True
@@ -318,4 +319,9 @@ def test_pitch_inertia_converges_through_a_bad_link_in_real_time(tmp_path):
     assert relay["down"]["dropped"] > 0 and relay["up"]["dropped"] > 0
     assert dt.max() > 0.0075                      # some steps were lost on the way down ...
     assert e["gaps"] == 0 and dt.max() < 0.05     # ... none long enough to be a gap
-    assert veh["failsafes"] == 0
+    # the vehicle's failsafe (no command for 0.5 s) never fired in flight; after the flight it may, when
+    # the disarm command is the datagram lost (the retry comes after the 0.5 s ACK timeout)
+    log = (out / "vehicle" / "vehicle.log").read_text()
+    fired = [float(m) for m in re.findall(r"failsafe: no command for [\d.]+ s \(t = ([\d.]+) s\)", log)]
+    assert len(fired) == veh["failsafes"]
+    assert all(t > ts["t_s"][-1] for t in fired), (fired, ts["t_s"][-1])

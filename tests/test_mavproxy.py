@@ -20,7 +20,7 @@ import pytest
 
 from gcs_estimator.experiment import read_truth
 from gcs_estimator.tlog import iter_tlog
-from netutil import REPO_ROOT, free_udp_port, read_text, start_sim_vehicle, stop_process, wait_for
+from netutil import REPO_ROOT, free_udp_port, read_text, start_sim_vehicle, stop_process
 from test_service_e2e import short_experiment
 
 DEFAULT = REPO_ROOT / "configs" / "vehicle.toml"

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from gcs_estimator import plots, results
+from gcs_estimator import plots
 from gcs_estimator.records import COL, LINK_COLUMNS, STEP_COLUMNS, Event, RowBuffer
 from gcs_estimator.results import RunResults, load_timeseries
 

@@ -1,0 +1,149 @@
+"""The per-sample pipeline shared by the live service and replay: accepted sample → filters → flight → command.
+
+No I/O, no clocks: replay.py runs the same object on a recorded log and gets bit-for-bit the same rows and
+estimates. Also the small pieces both write into a run's outputs (progress line, estimates.json extras,
+the effective configs, the dashboard sink).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from . import telemetry as tm
+from .config import ServiceConfig
+from .experiment_config import ExperimentConfig, dump_toml, to_toml
+from .filters import StateFilters
+from .flight import Estimates, Flight
+from .records import COL
+
+NOMINAL_DT_S = 0.004              # filter design before the first dt is known (re-designed per dt)
+_T = tm.T_S
+_DT = tm.DT_S
+_RESTART = tm.RESTART
+
+
+# --- the shared per-sample pipeline (live and replay) ------------------------------------------
+class StepProcessor:
+    """Accepted sample (+ the vehicle's armed flag) → filters → flight → command. No I/O.
+
+    Used unchanged by the live service and by replay.py, so both compute bit-for-bit the same rows and
+    estimates from the same telemetry.
+    """
+
+    def __init__(self, exp_cfg: ExperimentConfig, svc_cfg: ServiceConfig) -> None:
+        self.cfg = exp_cfg
+        self.filters = StateFilters(svc_cfg.filters, NOMINAL_DT_S)
+        self.flight = Flight(exp_cfg, svc_cfg.airframe, gap_s=svc_cfg.link.gap_s)
+        self.zero = np.zeros(4)
+        self.cmd = self.zero
+        self.started = False
+        self.t_start_s = math.nan      # vehicle time of the flight's first step
+        self.tau_s = 0.0               # flight time of the last step
+        self.t_s = math.nan            # vehicle time of the last sample
+        self.done = False
+
+    def on_sample(self, sample: np.ndarray, armed: bool, row: np.ndarray | None) -> tuple[np.ndarray, bool]:
+        """Returns (command fractions, row_filled). Call for every ACCEPTED sample, in order.
+        ``armed``: the vehicle's last HEARTBEAT (in stream order) said armed."""
+        self.filters.update(sample)
+        return self.on_sample_filtered(sample, armed, row)
+
+    def on_sample_filtered(self, sample: np.ndarray, armed: bool, row: np.ndarray | None) -> tuple[np.ndarray, bool]:
+        """:meth:`on_sample` after ``self.filters.update(sample)`` (the service times the two apart)."""
+        t = float(sample[_T])
+        self.t_s = t
+        if not self.started:
+            if not armed:
+                return self.zero, False
+            self.started = True
+            self.t_start_s = t
+        if sample[_RESTART] != 0.0:       # a new time chain: dt unknown, the filters re-initialised
+            return self.cmd, False
+        tau = t - self.t_start_s
+        self.tau_s = tau
+        if self.flight.done(tau):
+            self.done = True
+            return self.cmd, False
+        f = self.filters
+        vz = f.vertical_state
+        self.cmd = self.flight.step(tau, float(sample[_DT]), f.eta_rad, f.eta_dot_rad_s, float(vz[0]), float(vz[1]),
+                                    sample[tm.POS_NED_M], sample[tm.VEL_NED_M_S], sample[tm.MOTOR_FRAC], row)
+        if row is not None:
+            row[COL["t_s"]] = t
+        return self.cmd, row is not None
+
+
+# --- what live runs and replays both write ----------------------------------------------------------
+def _fmt(x: float, ok: bool, spec: str) -> str:
+    if not math.isfinite(x):
+        return "—"
+    return format(x, spec) + ("" if ok else "?")
+
+
+def format_progress(t_s: float, phase: str, est: Estimates, cfg: ExperimentConfig, rtf: float | None) -> str:
+    """One progress line: vehicle time, phase, the estimates (``?`` = not valid yet)."""
+    parts = [f"t={t_s:7.1f} s", f"{phase:<10s}"]
+    if cfg.inertia is not None:
+        i, v = est.inertia_kg_m2, est.valid_inertia
+        parts.append("I=[" + ", ".join(_fmt(i[k], v[k], ".5f") for k in range(3)) + "] kg·m²")
+    parts.append(f"m={_fmt(est.mass_kg, est.valid_mass, '.4f')} kg")
+    if cfg.mrac is not None:
+        w, v = est.wind_torque_n_m, est.valid_wind
+        parts.append("wind=[" + ", ".join(_fmt(w[k], v[k], "+.4f") for k in range(3)) + "] N·m")
+    if rtf is not None and math.isfinite(rtf):
+        parts.append(f"{rtf:5.1f}× real time")
+    return "  ".join(parts)
+
+
+def estimates_extra(proc: StepProcessor, est: Estimates) -> dict:
+    """Extra estimates.json keys beside the contract's."""
+    return {"paper_law": {"inertia_kg_m2": list(est.inertia_paper_kg_m2), "mass_kg": est.mass_paper_kg},
+            "t_flight_s": proc.tau_s if proc.started else None,
+            "gaps": proc.flight.gaps,
+            "t_start_s": proc.t_start_s if proc.started else None}
+
+
+def write_effective_configs(out_dir: Path, exp_cfg: ExperimentConfig, svc_cfg: ServiceConfig) -> None:
+    """experiment.toml and service.toml as flown (replay.py reads them by default)."""
+    (out_dir / "experiment.toml").write_text(
+        f"# effective experiment configuration of this run (from {exp_cfg.source})\n" + to_toml(exp_cfg),
+        encoding="utf-8")
+    (out_dir / "service.toml").write_text("# effective service configuration of this run\n"
+                                          + dump_toml(dataclasses.asdict(svc_cfg)), encoding="utf-8")
+
+
+def open_dashboard(out_dir: Path, mode: str, exp_cfg: ExperimentConfig, truth: dict | None,
+                   arm_length_m: float, on_error: Callable[[str], None], *, truth_in_recording: bool = False,
+                   **options):
+    """The Dashboard sink, or None (the failure is reported) when Rerun is not available.
+    ``truth_in_recording``: the simulator logs its own truth into the recording (no /truth/ from here);
+    ``options``: more Dashboard keywords (recording_id, grpc_port)."""
+    try:
+        from .dashboard import Dashboard
+        return Dashboard(out_dir, mode=mode, experiment_name=exp_cfg.name, rig_mode=exp_cfg.experiment.rig_mode,
+                         truth=None if truth_in_recording else dashboard_truth(truth), arm_length_m=arm_length_m,
+                         **options)
+    except Exception as exc:  # noqa: BLE001 — the dashboard is optional; the results are not
+        on_error(f"dashboard not available: {type(exc).__name__}: {exc}")
+        return None
+
+
+def dashboard_truth(truth: dict | None) -> dict | None:
+    """results/plots truth dict → the Dashboard's {"ixx": .., "mass": .., "wind_x": ..} (final values)."""
+    if not truth:
+        return None
+    out = {}
+    i = truth.get("inertia_kg_m2")
+    if i is not None:
+        out.update(ixx=i[0], iyy=i[1], izz=i[2])
+    m = truth.get("mass_kg")
+    if m is not None:
+        out["mass"] = float(m) if np.ndim(m) == 0 else float(sorted(m)[0][1])
+    w = truth.get("wind_torque_n_m")
+    if w is not None:
+        out.update(wind_x=w[0], wind_y=w[1], wind_z=w[2])
+    return out
