@@ -28,7 +28,7 @@ eq. 14–18 with corrected signs) either way.
 NAME ``paper`` runs pitch_inertia, roll_inertia, rig_inertia, mass_step and wind one after the other
 (into DIR/NAME/), by default with ``controller = "paper"``, and prints one table (summary.py): truth,
 the paper's law, ours, their errors, validity, wall time, vehicle time; also DIR/summary.txt and
-DIR/summary.json (and DIR/comparison.txt, the same table).
+DIR/summary.json.
 
 Progress: on a terminal the service's per-second progress line overwrites itself (``\r``); otherwise
 (a pipe, a file) one line per ~10 s of vehicle time and per phase change is printed
@@ -402,7 +402,7 @@ def format_table(rows: list[ComparisonRow], results: list[ExperimentResult] | No
 
 
 def write_report(results: list[ExperimentResult], out_dir, total_wall_s: float | None = None) -> str:
-    """The table → DIR/summary.txt and DIR/comparison.txt, the numbers → DIR/summary.json. Returns the table."""
+    """The table → DIR/summary.txt, the numbers → DIR/summary.json. Returns the table."""
     rows = [r for res in results for r in res.rows]
     table = format_table(rows, results, total_wall_s)
     out = Path(out_dir)
@@ -410,7 +410,6 @@ def write_report(results: list[ExperimentResult], out_dir, total_wall_s: float |
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.txt").write_text(table + "\n", encoding="utf-8")
-        (out / "comparison.txt").write_text(table + "\n", encoding="utf-8")
         (out / "summary.json").write_text(json.dumps(doc, indent=2, allow_nan=False, ensure_ascii=False) + "\n", encoding="utf-8")
     except OSError:
         pass

@@ -25,8 +25,8 @@ Stops:
 - link_lost    nothing from the vehicle for ``link_lost_timeout_s``: no more steps (adaptation frozen),
                one disarm attempt, outputs completed;
 - interrupted  SIGINT (Ctrl-C) / SIGTERM: the current step finishes, disarm, outputs completed;
-(completed and interrupted runs disarm with the link's ``command_retries``, a lost link with one attempt)
 - error        anything else (e.g. arming refused), with the reason.
+The disarm is retried ``command_retries`` times, except after a lost link (one attempt).
 
 Outputs (``--out DIR``): estimates.json, timeseries.csv, link.csv, run.log, meta.json and plots
 (results.RunResults), dashboard.rrd (dashboard.Dashboard, mode "off" unless asked), telemetry.tlog

@@ -1,7 +1,7 @@
 """The estimate-vs-truth table of ``gcs-estimator experiment``: the paper's law and ours, side by side.
 
 Pure formatting (no files, no flights): :class:`ComparisonRow` per reported quantity →
-:func:`format_table` (the printed table, DIR/summary.txt, DIR/comparison.txt) and
+:func:`format_table` (the printed table, DIR/summary.txt) and
 :func:`summary_dict` (DIR/summary.json; NaN → null).
 
 Columns: experiment | quantity | truth | paper law (value, eq.) | error % | ours | error % | valid |

@@ -128,5 +128,6 @@ def test_experiment_command_prints_estimate_vs_truth(tmp_path, capsys):
     assert "0.018" in row
     errors = [float(tok) for tok in row.split() if tok.startswith(("+", "-")) and tok[1:2].isdigit()]
     assert errors and all(abs(e) < 2.0 for e in errors if not math.isnan(e)), row
-    assert (tmp_path / "out" / "comparison.txt").read_text().strip() == table.strip()
+    assert (tmp_path / "out" / "summary.txt").read_text().strip() == table.strip()
+    assert not (tmp_path / "out" / "comparison.txt").exists()        # one file for one table
     assert (tmp_path / "out" / "vehicle" / "truth.json").is_file()
