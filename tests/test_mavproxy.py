@@ -18,7 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gcs_estimator.config import load_service_config
 from gcs_estimator.experiment import read_truth
+from gcs_estimator.experiment_config import load_experiment_config
+from gcs_estimator.replay import replay
 from gcs_estimator.tlog import iter_tlog
 from netutil import REPO_ROOT, free_udp_port, read_text, start_sim_vehicle, stop_process
 from test_service_e2e import short_experiment
@@ -108,7 +111,7 @@ def test_service_identifies_iyy_with_mavproxy_in_the_middle(tmp_path):
     WHEN the shortened pitch_inertia experiment runs through it
     THEN it completes, Iyy is valid and within 2 % of the vehicle's truth, and the live estimates the
     service publishes (NAMED_VALUE_FLOAT est_iyy) reach MAVProxy, which logs them in its own .tlog, the
-    last one equal (float32) to estimates.json."""
+    last one equal (float32) to estimates.json; MAVProxy's .tlog replays to the same estimates."""
     veh_port, svc_port = free_udp_port(), free_udp_port()
     exp_file = short_experiment(tmp_path, "pitch_inertia")
     out = tmp_path / "run"
@@ -138,3 +141,9 @@ def test_service_identifies_iyy_with_mavproxy_in_the_middle(tmp_path):
            if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "est_iyy" and m.get_srcSystem() == 255]
     assert len(iyy) > 10
     assert iyy[-1] == pytest.approx(np.float32(e["inertia_kg_m2"][1]), rel=1e-6)
+    # AND MAVProxy's own log — another ground station's recording of the same flight — replays to the
+    # live estimates (the same vehicle samples, accepted by the same rules)
+    again = replay(tmp_path / "mavproxy.tlog", load_experiment_config(out / "experiment.toml"),
+                   load_service_config(out / "service.toml"), tmp_path / "replay", progress=None)
+    assert again.status == "completed"
+    np.testing.assert_allclose(again.estimates.inertia_kg_m2, e["inertia_kg_m2"], rtol=1e-9)
