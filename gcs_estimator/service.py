@@ -55,7 +55,7 @@ from . import telemetry as tm
 from .config import ServiceConfig
 from .experiment_config import ExperimentConfig
 from .flight import Estimates
-from .link import ACCEPTED, LINK_LOST, REJECTED, CommandError, GcsLink, LinkError
+from .link import ACCEPTED, LINK_LOST, RCVBUF_BYTES, REJECTED, CommandError, GcsLink, LinkError
 from .records import LINK_COLUMNS, Event, RowBuffer
 from .results import RunResults
 from .results_worker import ResultsWorker
@@ -294,6 +294,10 @@ class Service:
             if time.monotonic() > deadline:
                 return "error", f"no telemetry from a vehicle within {self.connect_timeout_s:g} s", wall_start, pc()
         event(float(link.sample[_T]), "connected", link.status_reason)
+        if link.rcvbuf_bytes < RCVBUF_BYTES:       # Linux reports twice what it grants; capped by rmem_max
+            event(float(link.sample[_T]), "warning",
+                  f"UDP receive buffer {link.rcvbuf_bytes // 1024} KiB, below the {RCVBUF_BYTES // 1024} KiB "
+                  "asked for: bursts may be dropped (raise net.core.rmem_max)")
         # 2. arm
         try:
             link.arm()

@@ -118,6 +118,7 @@ def test_single_axis_inertia_converges(tmp_path, vehicle, name, axis):
               "experiment.toml", "service.toml"):
         assert (out / f).is_file(), f
     assert "timing" in (out / "run.log").read_text()
+    assert "UDP receive buffer" not in (out / "run.log").read_text()     # the 4 MiB were granted here
 
 
 @pytest.mark.timeout(120)
@@ -221,3 +222,18 @@ def test_vehicle_that_stops_answering_gives_link_lost(tmp_path):
     assert "no message from the vehicle" in e["reason"]
     assert math.isfinite(e["mass_kg"])
     assert "link_lost" in (out / "run.log").read_text()
+
+
+@pytest.mark.timeout(60)
+def test_a_small_udp_receive_buffer_is_reported(tmp_path):
+    """GIVEN a kernel that granted less than the 4 MiB receive buffer asked for (net.core.rmem_max
+    below it; simulated by what the link read back) WHEN a run connects THEN run.log warns once, naming
+    the size and the sysctl, and the run goes on."""
+    def small_buffer(service, _sim):
+        service.link.rcvbuf_bytes = 425984          # what Linux reports for the default rmem_max (208 KiB)
+    summary, out, _, _ = fly(tmp_path, short_experiment(tmp_path, "pitch_inertia", {"experiment.duration_s": 7.0}),
+                             on_start=small_buffer)
+    assert summary.status == "completed", summary.reason
+    log = (out / "run.log").read_text()
+    assert log.count("UDP receive buffer 416 KiB, below the 4096 KiB asked for") == 1
+    assert "net.core.rmem_max" in log
