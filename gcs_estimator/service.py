@@ -322,6 +322,7 @@ class Service:
         last_phase = ""
         valid_seen = {"inertia": (False,) * 3, "mass": False, "wind": (False,) * 3}
         mass_seen: dict = {"ref": None, "prev": None, "moving": False}
+        gaps_seen = 0
         t_started_wall = None
         while True:
             if self.stop_requested:
@@ -368,6 +369,11 @@ class Service:
                         last_phase = phase
                     self._note_validity(est, valid_seen, proc.t_s, event)
                     self._note_mass_change(est, mass_seen, proc.t_s, event)
+                    if flight.gaps > gaps_seen:
+                        event(proc.t_s, "telemetry_gap",
+                              f"{flight.gaps - gaps_seen} telemetry gap(s) > {self.svc_cfg.link.gap_s:g} s in the "
+                              "last second: no adaptation on them, identifier filters restarted")
+                        gaps_seen = flight.gaps
                     self._say(format_progress(proc.t_s, phase, est, cfg, proc.tau_s / wall if wall > 0 else None))
                     # link row: rate, rejects, latency percentiles over the last ~second of steps
                     n_rx, w_prev = link.counts["rx_messages"], prev_counts[1]

@@ -8,7 +8,8 @@ that received it, no step reaches the laws twice, the lockstep keep-alive (not t
 re-send) recovers from lost datagrams, and the log replays to the same estimates.
 
 The same flight with the vehicle in real time (its own clock: losses become longer dt, not waits)
-converges too, without a gap and without the vehicle's failsafe.
+converges too, without a gap and without the vehicle's failsafe; and a 0.3 s telemetry outage
+mid-excitation is one gap (no adaptation on it, filters restarted), reported in run.log.
 
 How much wall time the impairments cost is a benchmark figure, not a test: bench/bench_bad_link.py.
 """
@@ -212,7 +213,8 @@ def test_vehicle_resends_its_pending_step_on_a_repeated_previous_command(tmp_pat
 
 
 # --- end to end ------------------------------------------------------------------------------------
-def _fly(tmp_path: Path, exp_file: Path, imp: Impairment | None, lockstep: bool = True):
+def _fly(tmp_path: Path, exp_file: Path, imp: Impairment | None, lockstep: bool = True,
+         up_blackout_s: tuple[float, float] = (0.0, 0.0)):
     out = tmp_path / "out"
     exp, svc, veh_path, scen = prepare(exp_file, DEFAULT, None, None, None, out)
     service = Service(exp, svc, out, progress=None, connect_timeout_s=20.0)
@@ -222,7 +224,7 @@ def _fly(tmp_path: Path, exp_file: Path, imp: Impairment | None, lockstep: bool 
     else:
         target = free_udp_port()
         relay = start_relay_process(service.local_address[1], target, tmp_path / "relay.json", seed=RELAY_SEED,
-                                    imp=imp, max_duration_s=90.0)
+                                    imp=imp, max_duration_s=90.0, up_blackout_s=up_blackout_s)
     sim = start_sim_vehicle(veh_path, scen, port=target, lockstep=lockstep, log_dir=out / "vehicle")
     relay_stats = {}
     try:
@@ -327,3 +329,32 @@ def test_pitch_inertia_converges_through_a_bad_link_in_real_time(tmp_path):
     assert len(fired) == veh["failsafes"]
     in_flight = [t for t in fired if e["t_start_s"] <= t <= ts["t_s"][-1]]
     assert not in_flight, (fired, e["t_start_s"], ts["t_s"][-1])
+
+
+@pytest.mark.timeout(120)
+def test_a_telemetry_outage_in_real_time_is_a_gap_not_a_bias(tmp_path):
+    """GIVEN the vehicle in real time at 250 Hz and a relay that passes everything but the vehicle's
+    steps of vehicle time [10.0, 10.3) s (0.3 s of telemetry; the flight starts within the first seconds,
+    so this is mid-excitation) — shorter than the lost-link timeout (1.5 s) and the vehicle's failsafe
+    (0.5 s: the last command holds)
+    WHEN the shortened pitch_inertia experiment flies through it
+    THEN the service sees one gap (one dt of ~0.3 s), says so in run.log, adapts nothing on it, and
+    Iyy still ends valid within the identification tolerance."""
+    exp_file = short_experiment(tmp_path, "pitch_inertia")
+    summary, e, truth, veh, relay, out = _fly(tmp_path, exp_file, Impairment(), lockstep=False,
+                                              up_blackout_s=(10.0, 10.3))
+    true_iyy = truth["inertia_kg_m2"][1]
+    err = (e["inertia_kg_m2"][1] - true_iyy) / true_iyy
+    ts = load_timeseries(out / "timeseries.csv")
+    dt = np.diff(ts["t_s"])
+    tau = ts["t_s"] - e["t_start_s"]
+    k = int(np.argmax(dt))
+    print(f"\noutage: dt max {1e3 * dt[k]:.0f} ms at flight time {tau[k + 1]:.2f} s; Iyy err {100 * err:+.3f} %; "
+          f"gaps {e['gaps']}; relay up {relay['up']}")
+    assert summary.status == "completed", summary.reason
+    assert 75 <= relay["up"]["blacked_out"] <= 76       # 0.3 s at 4 ms (76: 10.0 + 75 × 0.004 rounds below 10.3)
+    assert e["gaps"] == 1 and 0.28 < dt[k] < 0.4
+    assert 6.0 < tau[k + 1] < 12.0                     # inside the excitation, where it could bias Iyy
+    assert "telemetry_gap" in (out / "run.log").read_text()
+    assert e["valid"]["inertia_kg_m2"][1] is True
+    assert abs(err) < 0.02

@@ -7,6 +7,8 @@ Each direction ("up" = vehicle → ground station, "down" = ground station → v
 datagram and in this order, with its own seeded random stream (same seed + same datagram sequence →
 same decisions):
 
+- outage       drop it if it holds a HIGHRES_IMU whose time_usec is in [``blackout_t0_s``,
+               ``blackout_t1_s``) of vehicle time (``blacked_out``; CLI ``--up-blackout-s T0 T1``);
 - loss         drop it (``dropped``);
 - corruption   XOR 1..``corrupt_bytes`` random bytes with random non-zero values (``corrupted``);
 - duplication  send a second copy (``duplicated``), delayed like any datagram;
@@ -26,6 +28,7 @@ written as JSON to ``stats_path`` when it stops)::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import heapq
 import json
 import os
@@ -43,7 +46,7 @@ from pathlib import Path
 LOOPBACK = "127.0.0.1"
 RCVBUF_BYTES = 4 * 1024 * 1024
 DIRECTIONS = ("up", "down")
-COUNTER_KEYS = ("received", "sent", "dropped", "duplicated", "corrupted", "delayed", "reordered")
+COUNTER_KEYS = ("received", "sent", "dropped", "duplicated", "corrupted", "delayed", "reordered", "blacked_out")
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,10 @@ class Impairment:
     corrupt_bytes: int = 3          # at most this many bytes flipped in a corrupted datagram
     delay_prob: float = 0.0
     delay_max_s: float = 0.0        # bounded: no datagram is held longer than this
+    # an outage, by vehicle time: every datagram holding a HIGHRES_IMU with time_usec in
+    # [blackout_t0_s, blackout_t1_s) is dropped (deterministic; counted as "blacked_out")
+    blackout_t0_s: float = 0.0
+    blackout_t1_s: float = 0.0
 
     def __post_init__(self) -> None:
         for k in ("loss", "dup", "corrupt", "delay_prob"):
@@ -64,8 +71,28 @@ class Impairment:
                 raise ValueError(f"{k} = {v!r}: expected a probability in [0, 1]")
         if not 0.0 <= self.delay_max_s <= 1.0:
             raise ValueError(f"delay_max_s = {self.delay_max_s!r}: expected [0, 1] s")
+        if not 0.0 <= self.blackout_t0_s <= self.blackout_t1_s:
+            raise ValueError("expected 0 <= blackout_t0_s <= blackout_t1_s")
         if self.corrupt_bytes < 1:
             raise ValueError(f"corrupt_bytes = {self.corrupt_bytes!r}: expected >= 1")
+
+
+_IMU_MSG_ID = 105      # HIGHRES_IMU; its payload starts with time_usec (uint64)
+
+
+def _imu_time_s(data: bytes) -> float | None:
+    """time_usec of the HIGHRES_IMU in a datagram of MAVLink 2 frames, in s (None if there is none).
+    Walks the frames by their header (no CRC check: a corrupt frame is the receiver's business)."""
+    i, n = 0, len(data)
+    while i + 10 <= n:
+        if data[i] != 0xFD:
+            return None
+        length, incompat = data[i + 1], data[i + 2]
+        msg_id = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
+        if msg_id == _IMU_MSG_ID and length >= 8:
+            return int.from_bytes(data[i + 10:i + 18], "little") * 1e-6
+        i += 12 + length + (13 if incompat & 0x01 else 0)
+    return None
 
 
 class _Direction:
@@ -80,6 +107,11 @@ class _Direction:
         """(delay_s, bytes) for each copy to send (empty: dropped)."""
         imp, rng, c = self.imp, self.rng, self.counts
         c["received"] += 1
+        if imp.blackout_t1_s > imp.blackout_t0_s:
+            t_s = _imu_time_s(data)
+            if t_s is not None and imp.blackout_t0_s <= t_s < imp.blackout_t1_s:
+                c["blacked_out"] += 1
+                return []
         if imp.loss and rng.random() < imp.loss:
             c["dropped"] += 1
             return []
@@ -257,8 +289,10 @@ class RelayProcess:
 
 def start_relay_process(forward_port: int, listen_port: int, stats_path, *, seed: int = 0,
                         imp: Impairment = Impairment(), max_duration_s: float = 120.0,
-                        idle_timeout_s: float = 10.0, ready_timeout_s: float = 10.0) -> RelayProcess:
-    """The relay as a subprocess (same impairment both ways); returns once it is listening."""
+                        idle_timeout_s: float = 10.0, ready_timeout_s: float = 10.0,
+                        up_blackout_s: tuple[float, float] = (0.0, 0.0)) -> RelayProcess:
+    """The relay as a subprocess (same impairment both ways, plus an optional outage of the vehicle →
+    ground station ("up") direction: ``up_blackout_s`` = vehicle-time window); returns once listening."""
     stats_path = Path(stats_path)
     stats_path.unlink(missing_ok=True)
     args = [sys.executable, str(Path(__file__).resolve()), "--listen-port", str(listen_port),
@@ -266,7 +300,7 @@ def start_relay_process(forward_port: int, listen_port: int, stats_path, *, seed
             "--dup", repr(imp.dup), "--corrupt", repr(imp.corrupt), "--corrupt-bytes", str(imp.corrupt_bytes),
             "--delay-prob", repr(imp.delay_prob), "--delay-max-s", repr(imp.delay_max_s),
             "--max-duration-s", repr(max_duration_s), "--idle-timeout-s", repr(idle_timeout_s),
-            "--stats", str(stats_path)]
+            "--up-blackout-s", repr(up_blackout_s[0]), repr(up_blackout_s[1]), "--stats", str(stats_path)]
     with open(stats_path.with_suffix(".stderr.txt"), "wb") as err:
         p = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err)
     deadline = time.monotonic() + ready_timeout_s
@@ -299,10 +333,13 @@ def main(argv=None) -> int:
     ap.add_argument("--max-duration-s", type=float, default=120.0)
     ap.add_argument("--max-datagrams", type=int, default=2_000_000)
     ap.add_argument("--idle-timeout-s", type=float, default=10.0)
+    ap.add_argument("--up-blackout-s", type=float, nargs=2, default=(0.0, 0.0), metavar=("T0", "T1"),
+                    help="drop the vehicle's steps with HIGHRES_IMU time in [T0, T1) s")
     ap.add_argument("--stats", required=True, help="JSON counters, written at start and at exit")
     a = ap.parse_args(argv)
     imp = Impairment(a.loss, a.dup, a.corrupt, a.corrupt_bytes, a.delay_prob, a.delay_max_s)
-    relay = ImpairRelay(a.forward_port, a.listen_port, up=imp, down=imp, seed=a.seed,
+    up = dataclasses.replace(imp, blackout_t0_s=a.up_blackout_s[0], blackout_t1_s=a.up_blackout_s[1])
+    relay = ImpairRelay(a.forward_port, a.listen_port, up=up, down=imp, seed=a.seed,
                         max_duration_s=a.max_duration_s, max_datagrams=a.max_datagrams,
                         idle_timeout_s=a.idle_timeout_s)
 
