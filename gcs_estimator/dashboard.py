@@ -80,7 +80,7 @@ _TRUTH_ALIASES = {est: key for key, (est, _, _) in PARAM_COLUMNS.items()} | {k: 
 
 _ATT_COLS = {"roll": ("phi_d_rad", "phi_rad"), "pitch": ("theta_d_rad", "theta_rad"), "yaw": ("psi_d_rad", "psi_rad")}
 _LINK = {name: i for i, name in enumerate(LINK_COLUMNS)}
-_EVENT_LEVEL = {"link_lost": "WARN", "error": "ERROR", "failsafe": "WARN"}
+_EVENT_LEVEL = {"link_lost": "WARN", "error": "ERROR", "failsafe": "WARN", "warning": "WARN", "telemetry_gap": "WARN"}
 
 _C_DESIRED = (255, 160, 40)
 _C_ACTUAL = (31, 119, 180)
