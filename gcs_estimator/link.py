@@ -264,6 +264,7 @@ class GcsLink:
         self.status_reason = "vehicle not heard yet"
         self.vehicle_address: tuple[str, int] | None = None
         self.vehicle_armed: bool | None = None        # from the vehicle's HEARTBEAT base_mode
+        self.acks: dict[int, int] = {}                # command -> MAV_RESULT of its last COMMAND_ACK to us
         self.counts = {"rx_datagrams": 0, "rx_messages": 0, "rx_bad": 0, "rx_foreign": 0,
                        "tx_messages": 0, "tx_errors": 0, "tx_keepalive": 0, "tx_repeat": 0}
         self._pending: collections.deque = collections.deque()
@@ -418,6 +419,12 @@ class GcsLink:
             mid = msg._header.msgId   # not msg.id: HIGHRES_IMU has a field named "id"
             if mid == _MSG_ID_HEARTBEAT:
                 self.vehicle_armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+                return NOT_A_STEP
+            if mid == _MSG_ID_COMMAND_ACK:
+                # ours (or broadcast): another ground station's commands are ACKed on the same link
+                mav = self.mav
+                if msg.target_system in (0, mav.srcSystem) and msg.target_component in (0, mav.srcComponent):
+                    self.acks[msg.command] = int(msg.result)
                 return NOT_A_STEP
             r = self.assembler.on_message(msg)
         if r != NOT_A_STEP and (r == ACCEPTED or self.assembler.last_reject not in _OLD_STEP):
@@ -602,7 +609,6 @@ class GcsLink:
         Telemetry arriving meanwhile is queued for the next poll(), not lost."""
         timeout = self.cfg.ack_timeout_s if timeout_s is None else timeout_s
         tries = 1 + (self.cfg.command_retries if retries is None else retries)
-        p = [float(v) for v in params] + [0.0] * (7 - len(params))
         acks: list = []
 
         def sink(m):
@@ -612,8 +618,7 @@ class GcsLink:
                 self._pending.append(m)
 
         for attempt in range(tries):
-            self._send(self.mav.command_long_encode(VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID,
-                                                    command, min(attempt, 255), *p))
+            self.send_command_long(command, params, attempt)
             deadline = self._clock() + timeout
             while True:
                 now = self._clock()
@@ -626,6 +631,13 @@ class GcsLink:
                     return int(acks[-1].result)
         raise CommandError(f"no COMMAND_ACK for command {command} after {tries} attempt(s) "
                            f"of {timeout:g} s", None)
+
+    def send_command_long(self, command: int, params=(), confirmation: int = 0) -> None:
+        """Send COMMAND_LONG to 1/1 without waiting; its COMMAND_ACK lands in ``acks[command]`` as the
+        telemetry is polled (for a caller that keeps the loop running meanwhile)."""
+        p = [float(v) for v in params] + [0.0] * (7 - len(params))
+        self._send(self.mav.command_long_encode(VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID,
+                                                command, min(int(confirmation), 255), *p[:7]))
 
     def _arm_disarm(self, arm: bool, timeout_s, retries) -> None:
         result = self.command_long(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0,),

@@ -50,12 +50,13 @@ from pathlib import Path
 from typing import TextIO
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink2
 
 from . import telemetry as tm
 from .config import ServiceConfig
 from .experiment_config import ExperimentConfig
 from .flight import Estimates
-from .link import ACCEPTED, LINK_LOST, RCVBUF_BYTES, REJECTED, CommandError, GcsLink, LinkError
+from .link import ACCEPTED, LINK_LOST, RCVBUF_BYTES, REJECTED, GcsLink, LinkError
 from .records import LINK_COLUMNS, Event, RowBuffer
 from .results import RunResults
 from .results_worker import ResultsWorker
@@ -73,6 +74,7 @@ __all__ = ["StepProcessor", "StageTimes", "Service", "RunSummary", "STAGES", "es
 SPIN_BEFORE_BLOCK_S = 0.0005
 _T = tm.T_S
 _DT = tm.DT_S
+_ARM = mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
 _RESTART = tm.RESTART
 
 
@@ -123,6 +125,37 @@ class _LinkAdapter:
                     break
             timeout_s -= spin
         poll(max(0, int(timeout_s * 1000.0)))
+
+
+class _Arming:
+    """The arm command as a state the loop checks: sent, re-sent every ``ack_timeout_s`` without an ACK
+    (``command_retries`` more times), done at its COMMAND_ACK (GcsLink.acks, filled while polling)."""
+
+    def __init__(self, link: GcsLink, cfg, clock=time.monotonic) -> None:
+        self.link, self.timeout_s, self.tries = link, cfg.ack_timeout_s, 1 + cfg.command_retries
+        link.acks.pop(_ARM, None)
+        self.attempt = 0
+        self._send(clock())
+
+    def _send(self, now: float) -> None:
+        self.link.send_command_long(_ARM, (1.0,), self.attempt)
+        self.deadline = now + self.timeout_s
+
+    def check(self, now: float) -> tuple[str, str] | None:
+        """None while waiting; ("armed", text) once accepted, ("error", reason) when refused or unanswered."""
+        result = self.link.acks.pop(_ARM, None)
+        if result is not None:
+            if result == mavlink2.MAV_RESULT_ACCEPTED:
+                return "armed", f"arm command accepted (attempt {self.attempt + 1})"
+            name = mavlink2.enums["MAV_RESULT"].get(result)
+            return "error", f"arming failed: arm refused: {name.name if name else result}"
+        if now >= self.deadline:
+            self.attempt += 1
+            if self.attempt >= self.tries:
+                return "error", (f"arming failed: no COMMAND_ACK for command {_ARM} after {self.tries} "
+                                 f"attempt(s) of {self.timeout_s:g} s")
+            self._send(now)
+        return None
 
 
 class Service:
@@ -298,14 +331,10 @@ class Service:
             event(float(link.sample[_T]), "warning",
                   f"UDP receive buffer {link.rcvbuf_bytes // 1024} KiB, below the {RCVBUF_BYTES // 1024} KiB "
                   "asked for: bursts may be dropped (raise net.core.rmem_max)")
-        # 2. arm
-        try:
-            link.arm()
-        except CommandError as exc:
-            return "error", f"arming failed: {exc}", wall_start, pc()
-        event(float(link.sample[_T]), "armed", "arm command accepted")
-        # The step that arrived first is still waiting for its answer: it goes through the same path as
-        # every other step (zero thrust unless the vehicle already reported armed before it).
+        # 2. arm, without stopping the loop: the steps keep being answered (zero thrust until the vehicle
+        # reports armed) while the ACK is awaited, so a lost ACK cannot starve a real-time vehicle into
+        # its command failsafe. The step that arrived first goes through the same path as every other.
+        arming: _Arming | None = _Arming(link, self.svc_cfg.link)
         first = True
 
         # 3. the flight
@@ -327,6 +356,13 @@ class Service:
         while True:
             if self.stop_requested:
                 return "interrupted", self.stop_requested, t_started_wall or wall_start, pc()
+            if arming is not None:
+                done = arming.check(time.monotonic())
+                if done is not None:
+                    if done[0] == "error":
+                        return "error", done[1], wall_start, pc()
+                    event(float(link.sample[_T]), "armed", done[1])
+                    arming = None
             t0 = pc()
             if first:
                 first = False

@@ -321,9 +321,9 @@ def test_pitch_inertia_converges_through_a_bad_link_in_real_time(tmp_path):
     assert relay["down"]["dropped"] > 0 and relay["up"]["dropped"] > 0
     assert dt.max() > 0.0075                      # some steps were lost on the way down ...
     assert e["gaps"] == 0 and dt.max() < 0.05     # ... none long enough to be a gap
-    # the vehicle's failsafe (no command for 0.5 s) never fired in flight. Outside it it may: while the
-    # service waits for a COMMAND_ACK it sends no motor command, so a lost ACK of the arm command (before
-    # the flight, at zero thrust) or of the disarm (after it) leaves the vehicle 0.5 s without one.
+    # the vehicle's failsafe (no command for 0.5 s) never fired in flight — arming does not stop the
+    # motor commands (tests/test_service_arming.py). After the flight it may: the service stops
+    # answering steps and disarms, and a lost disarm command is retried only after the 0.5 s ACK timeout.
     log = (out / "vehicle" / "vehicle.log").read_text()
     fired = [float(m) for m in re.findall(r"failsafe: no command for [\d.]+ s \(t = ([\d.]+) s\)", log)]
     assert len(fired) == veh["failsafes"]
