@@ -219,6 +219,7 @@ class Flight:
         self.gaps = 0                  # steps that followed a gap longer than gap_s
         self._w_mean: list[float] | None = None    # running mean / variance of Ŵ (FRD body), N m, N² m²
         self._w_var: list[float] | None = None
+        self._w_body = np.full(3, math.nan)           # Ŵ in FRD body axes at this step's attitude
         self.cmd_frac = np.zeros(4)    # the last command (fractions of max thrust)
         self._thrust_n = np.zeros(4)
         self._eta_d = np.zeros(3)
@@ -304,8 +305,9 @@ class Flight:
             tau_eta = self.mrac.update(eta, eta_dot, eta_d, dt_s, self._mrac_inertia)
             if not adapt:                      # WindMRAC has no freeze flag: undo this step's update
                 self.mrac.w_hat_eta_n_m = w_prev
-            else:
-                self._wind_spread(dt_s, eta)
+            w_body = self._w_body = self.mrac.wind_body_n_m(eta)     # once per step: spread and row
+            if adapt:
+                self._wind_spread(dt_s, w_body)
         if adapt:
             self.adapting_s += dt_s
         t_eta = self._tau_eta
@@ -321,9 +323,9 @@ class Flight:
             self._fill_row(row, z_ref, eta, eta_dot, z_up_m, vz_up_m_s, pos_ned_m, motor_frac)
         return self.cmd_frac
 
-    def _wind_spread(self, dt_s: float, eta) -> None:
+    def _wind_spread(self, dt_s: float, w_body: np.ndarray) -> None:
         """Running mean and variance of Ŵ (FRD body) with time constant WIND_SPREAD_S (EWMA, on floats)."""
-        w = self.mrac.wind_body_n_m(eta).tolist()
+        w = w_body.tolist()
         m, v = self._w_mean, self._w_var
         if m is None:
             self._w_mean, self._w_var = w, [0.0, 0.0, 0.0]
@@ -371,7 +373,7 @@ class Flight:
             row[_C_I:_C_I + 3] = math.nan
             row[_C_ISTD:_C_ISTD + 3] = math.nan
             row[_C_IP:_C_IP + 3] = math.nan
-            row[_C_W:_C_W + 3] = self.mrac.wind_body_n_m(eta)
+            row[_C_W:_C_W + 3] = self._w_body
             row[_C_WSTD:_C_WSTD + 3] = self.wind_std_n_m
 
     # --- read-outs -----------------------------------------------------------------------------

@@ -233,6 +233,12 @@ class LinkError(RuntimeError):
     """The link cannot do what was asked (closed, no vehicle address, no ACK)."""
 
 
+def mav_result_name(result: int) -> str:
+    """MAV_RESULT_DENIED for 2, the number itself for a value the dialect does not know."""
+    e = mavlink2.enums["MAV_RESULT"].get(result)
+    return e.name if e else str(result)
+
+
 class CommandError(LinkError):
     """A COMMAND_LONG was answered with a result other than MAV_RESULT_ACCEPTED, or not at all."""
 
@@ -643,9 +649,7 @@ class GcsLink:
         result = self.command_long(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0,),
                                    timeout_s, retries)
         if result != mavlink2.MAV_RESULT_ACCEPTED:
-            name = mavlink2.enums["MAV_RESULT"].get(result)
-            raise CommandError(f"{'arm' if arm else 'disarm'} refused: "
-                               f"{name.name if name else result}", result)
+            raise CommandError(f"{'arm' if arm else 'disarm'} refused: {mav_result_name(result)}", result)
 
     def arm(self, timeout_s: float | None = None, retries: int | None = None) -> None:
         """MAV_CMD_COMPONENT_ARM_DISARM param1 = 1; CommandError unless ACCEPTED."""

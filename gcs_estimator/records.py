@@ -7,8 +7,9 @@ NaN means "not estimated / not valid yet".
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Callable, Protocol
 
 import numpy as np
 
@@ -42,6 +43,22 @@ class Event:
     t_s: float
     kind: str    # "armed", "excitation_started", "mass_changed", "estimate_valid", "link_lost", ...
     text: str
+
+
+def event_emitter(sinks: list, primary) -> Callable[[float, str, str], None]:
+    """``event(t_s, kind, text)`` → ``on_event`` of every sink in ``sinks`` (the list may grow later).
+    An event without a finite time goes to ``primary`` only (the dashboard's timeline needs one); a
+    sink that fails is skipped — a results or dashboard error must not stop the flight."""
+    def event(t_s: float, kind: str, text: str) -> None:
+        ev = Event(float(t_s), kind, text)
+        for s in sinks:
+            if s is not primary and not math.isfinite(ev.t_s):
+                continue
+            try:
+                s.on_event(ev)
+            except Exception:  # noqa: BLE001
+                pass
+    return event
 
 
 class Sink(Protocol):

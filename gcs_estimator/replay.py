@@ -30,7 +30,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from .config import ConfigError, ServiceConfig
 from .experiment_config import ExperimentConfig
 from .flight import Estimates
-from .records import Event, RowBuffer
+from .records import Event, RowBuffer, event_emitter
 from .results import RunResults
 from .step_processor import StepProcessor, estimates_extra, format_progress, open_dashboard, write_effective_configs
 from .telemetry import ACCEPTED, TelemetryAssembler
@@ -69,17 +69,8 @@ def replay(tlog_path, exp_cfg: ExperimentConfig, svc_cfg: ServiceConfig, out_dir
     if truth:
         results.set_truth(truth)
 
-    def event(t_s: float, kind: str, text: str) -> None:
-        ev = Event(float(t_s), kind, text)
-        for s in sinks:
-            if s is not results and not math.isfinite(ev.t_s):
-                continue                      # the dashboard's timeline needs a time
-            try:
-                s.on_event(ev)
-            except Exception:  # noqa: BLE001
-                pass
-
     sinks: list = [results]
+    event = event_emitter(sinks, results)
     # a run of `gcs-estimator experiment` keeps the simulator's truth recording beside the log: the replay's
     # dashboard gets it too (re-routed to the replay's recording id), so it looks like the live one
     truth_rrd = tlog_path.parent / "vehicle" / "truth.rrd"

@@ -82,7 +82,7 @@ class ResultsWorker:
             self.drain()
         except RuntimeError as exc:
             self._q.put((self.results.on_event, (Event(math.nan, "error", str(exc)),), None))
-            self.drain_quietly()
+            self._drain_quietly()
         self._q.put(_STOP)
         self._thread.join(timeout=10.0)
         if self._old_switch_interval is not None:
@@ -90,7 +90,7 @@ class ResultsWorker:
             self._old_switch_interval = None
         self.results.finalize(status, reason)
 
-    def drain_quietly(self) -> None:
+    def _drain_quietly(self) -> None:
         try:
             self.drain()
         except RuntimeError:

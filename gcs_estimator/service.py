@@ -56,8 +56,8 @@ from . import telemetry as tm
 from .config import ServiceConfig
 from .experiment_config import ExperimentConfig
 from .flight import Estimates
-from .link import ACCEPTED, LINK_LOST, RCVBUF_BYTES, REJECTED, GcsLink, LinkError
-from .records import LINK_COLUMNS, Event, RowBuffer
+from .link import ACCEPTED, LINK_LOST, RCVBUF_BYTES, REJECTED, GcsLink, LinkError, mav_result_name
+from .records import LINK_COLUMNS, RowBuffer, event_emitter
 from .results import RunResults
 from .results_worker import ResultsWorker
 from .stage_times import STAGES, StageTimes
@@ -73,9 +73,7 @@ __all__ = ["StepProcessor", "StageTimes", "Service", "RunSummary", "STAGES", "es
 # runs on the other core). Bounded, so a real-time vehicle (a step every 2 ms at 500 Hz) costs ≤ 25 % CPU.
 SPIN_BEFORE_BLOCK_S = 0.0005
 _T = tm.T_S
-_DT = tm.DT_S
 _ARM = mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
-_RESTART = tm.RESTART
 
 
 @dataclass
@@ -147,8 +145,7 @@ class _Arming:
         if result is not None:
             if result == mavlink2.MAV_RESULT_ACCEPTED:
                 return "armed", f"arm command accepted (attempt {self.attempt + 1})"
-            name = mavlink2.enums["MAV_RESULT"].get(result)
-            return "error", f"arming failed: arm refused: {name.name if name else result}"
+            return "error", f"arming failed: arm refused: {mav_result_name(result)}"
         if now >= self.deadline:
             self.attempt += 1
             if self.attempt >= self.tries:
@@ -218,16 +215,7 @@ class Service:
         # CSV formatting and fsync off the loop thread
         results = ResultsWorker(plain) if self.results_thread else plain
         events: list = [results]
-
-        def event(t_s: float, kind: str, text: str) -> None:
-            ev = Event(float(t_s), kind, text)
-            for s in events:
-                if s is not results and not math.isfinite(ev.t_s):
-                    continue                  # the dashboard's timeline needs a time
-                try:
-                    s.on_event(ev)
-                except Exception:  # noqa: BLE001 — a sink's failure must not stop the flight
-                    pass
+        event = event_emitter(events, results)
 
         dash = open_dashboard(out, self.dashboard_mode, cfg, self.truth, svc.airframe.arm_length_m,
                               lambda msg: event(math.nan, "dashboard", msg), **self.dashboard_options)

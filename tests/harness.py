@@ -224,3 +224,12 @@ class MassWindController:
                "w_hat_eta": self.att.w_hat_eta_n_m.copy(), "w_hat_body": self.att.wind_body_n_m(),
                "s_eta": self.att.s.copy(), "thrust_n": u}
         return f, log
+
+
+def rk4_step(deriv: Callable, t: float, x: np.ndarray, dt: float) -> np.ndarray:
+    """One classical Runge–Kutta step of x' = deriv(t, x) (the tests' closed-form reference loops)."""
+    k1 = deriv(t, x)
+    k2 = deriv(t + dt / 2, x + dt / 2 * k1)
+    k3 = deriv(t + dt / 2, x + dt / 2 * k2)
+    k4 = deriv(t + dt, x + dt * k3)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)

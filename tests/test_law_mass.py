@@ -23,7 +23,7 @@ from gcs_estimator.laws.mass import (
 )
 from gcs_estimator.laws.wind import WindMRAC
 from gcs_estimator.mixer import Airframe
-from tests.harness import VEHICLES, MassWindController, run_closed_loop, write_scenario
+from tests.harness import VEHICLES, MassWindController, run_closed_loop, rk4_step, write_scenario
 from sim_vehicle.config import load_vehicle_config
 
 STEP_T_S = 30.0
@@ -147,11 +147,7 @@ def test_gradient_law_lyapunov_on_exact_vertical_model():
     dt, x, t = 1e-3, np.array([0.2, 0.0, 0.8, 0.0]), 0.0
     vs = [V(t, x)]
     for _ in range(8000):
-        k1 = deriv(t, x)
-        k2 = deriv(t + dt / 2, x + dt / 2 * k1)
-        k3 = deriv(t + dt / 2, x + dt / 2 * k2)
-        k4 = deriv(t + dt, x + dt * k3)
-        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = rk4_step(deriv, t, x, dt)
         t += dt
         vs.append(V(t, x))
     vs = np.array(vs)

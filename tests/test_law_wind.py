@@ -23,7 +23,7 @@ from gcs_estimator.laws.wind import (
 )
 from gcs_estimator.mixer import Airframe
 from gcs_estimator.model import C, M
-from tests.harness import ROOT, VEHICLES, MassWindController, hover_state, run_closed_loop, write_scenario
+from tests.harness import ROOT, VEHICLES, MassWindController, hover_state, run_closed_loop, rk4_step, write_scenario
 from sim_vehicle.config import load_vehicle_config
 
 WIND_TOML = ROOT / "configs" / "scenarios" / "wind.toml"
@@ -135,11 +135,7 @@ def _integrate_exact(active, T=6.0, dt=1e-3, p=(0.018, 0.021, 0.036), W=(0.03, -
         v, r = V_and_rate(t, x)
         vs.append(v)
         rates.append(r)
-        k1 = deriv(t, x)
-        k2 = deriv(t + dt / 2, x + dt / 2 * k1)
-        k3 = deriv(t + dt / 2, x + dt / 2 * k2)
-        k4 = deriv(t + dt, x + dt * k3)
-        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = rk4_step(deriv, t, x, dt)
         t += dt
     v, r = V_and_rate(t, x)
     vs.append(v)

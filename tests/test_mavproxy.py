@@ -39,10 +39,12 @@ def _mavproxy(tmp_path: Path, master_port: int, *args: str, interactive: bool) -
     if not interactive:
         cmd += ["--daemon", "--non-interactive"]
     env = {**os.environ, "HOME": str(tmp_path), "MAVLINK20": "1"}
-    return subprocess.Popen(cmd, cwd=tmp_path, env=env, text=True, bufsize=1,
-                            stdin=subprocess.PIPE if interactive else subprocess.DEVNULL,
-                            stdout=subprocess.PIPE if interactive else open(tmp_path / "mavproxy.out", "w"),
-                            stderr=subprocess.STDOUT)
+    if interactive:
+        return subprocess.Popen(cmd, cwd=tmp_path, env=env, text=True, bufsize=1, stdin=subprocess.PIPE,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    with open(tmp_path / "mavproxy.out", "w") as out:      # the child keeps its own copy of the handle
+        return subprocess.Popen(cmd, cwd=tmp_path, env=env, stdin=subprocess.DEVNULL, stdout=out,
+                                stderr=subprocess.STDOUT)
 
 
 class _Console:
