@@ -23,7 +23,7 @@ from gcs_estimator.experiment import read_truth
 from gcs_estimator.experiment_config import load_experiment_config
 from gcs_estimator.replay import replay
 from gcs_estimator.tlog import iter_tlog
-from netutil import REPO_ROOT, free_udp_port, read_text, start_sim_vehicle, stop_process
+from netutil import REPO_ROOT, free_udp_port, free_udp_ports, read_text, start_sim_vehicle, stop_process
 from test_service_e2e import short_experiment
 
 DEFAULT = REPO_ROOT / "configs" / "vehicle.toml"
@@ -114,7 +114,7 @@ def test_service_identifies_iyy_with_mavproxy_in_the_middle(tmp_path):
     THEN it completes, Iyy is valid and within 2 % of the vehicle's truth, and the live estimates the
     service publishes (NAMED_VALUE_FLOAT est_iyy) reach MAVProxy, which logs them in its own .tlog, the
     last one equal (float32) to estimates.json; MAVProxy's .tlog replays to the same estimates."""
-    veh_port, svc_port = free_udp_port(), free_udp_port()
+    veh_port, svc_port = free_udp_ports(2)      # distinct: two calls may hand out the same port
     exp_file = short_experiment(tmp_path, "pitch_inertia")
     out = tmp_path / "run"
     sim = start_sim_vehicle(DEFAULT, port=veh_port, lockstep=True, log_dir=tmp_path / "vehicle")
