@@ -19,6 +19,9 @@ ACTUATOR_OUTPUT_STATUS actuator[0..], ULog actuator_motors control[0..], DataFla
     thrust_curve = [c0, c1, c2]         # thrust / max = c0 + c1·x + c2·x², c0 + c1 + c2 = 1,
                                         # c0 in [0, 1), non-decreasing on [0, 1]
     time_constant_s = 0.02              # s, optional first-order motor lag, [0, 1]; identified when absent
+    thrust_voltage_v = 12.6             # ours, optional: V, the battery voltage the max thrust and the thrust
+                                        # curve were measured at, (0, 100]; with the battery voltage in the
+                                        # telemetry, thrust = curve(x)·(V/thrust_voltage_v)²
     actuator_feedback = "commanded"     # ours, optional: "commanded" (the outputs a vehicle reports are
                                         # what it asked for: the motor lag lies between them and the
                                         # thrust) | "applied" (the thrust each motor applies, as our
@@ -80,6 +83,10 @@ class MotorSpec:
                                       default=None, ge=0, le=3000)
     time_constant_s: float | None = number("s", "first-order motor lag; identified when absent", default=None,
                                            ge=0, le=1)
+    thrust_voltage_v: float | None = number(
+        "V", "ours: the battery voltage the max thrust and the thrust curve were measured at (a test stand's "
+        "supply); with the battery voltage in the telemetry the thrust is scaled by (V / thrust_voltage_v)²",
+        default=None, gt=0, le=100)
     actuator_feedback: str = choice(
         "ours: \"commanded\" (the outputs are what the vehicle asked for; the motor lag lies between them and "
         "the thrust) | \"applied\" (each motor's applied thrust, as our simulator's contract reports it)",

@@ -3,7 +3,8 @@ the IMU clock (:class:`FlightData`: one uniform grid, every signal resampled, a 
 
 Frames and units at this boundary: body rates rad/s and specific force m/s² in FRD; attitude
 (roll, pitch, yaw) rad; position NED m (only its down component is used, as height = −(z − z_ground));
-motor outputs in the log's own units (PWM µs or 0..1), one column per output in the vehicle's order.
+motor outputs in the log's own units (PWM µs or 0..1), one column per output in the vehicle's order;
+battery voltage V (the pack's, under load), interpolated like the rates and held at its ends.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ class LogTopics:
     position: Series | None = None          # values (n, 1): down position m (NED z)
     outputs: Series | None = None           # values (n, m): motor outputs, log units
     output_kind: str = ""                   # "pwm" | "normalized" (what ``outputs`` holds)
+    voltage: Series | None = None           # values (n, 1): battery voltage V
+    voltage_source: str = ""                # e.g. "SYS_STATUS voltage_battery"
     source: str = ""                        # e.g. "ULog sensor_combined, actuator_motors, ..."
     missing: list[str] = field(default_factory=list)   # one line per needed message the log lacks
     notes: list[str] = field(default_factory=list)
@@ -45,6 +48,8 @@ class FlightData:
     height_m: np.ndarray | None        # (N,) above the ground reference, z up
     height_ok: np.ndarray | None
     attitude_rad: np.ndarray | None    # (N, 3) roll, pitch, yaw (for the traces)
+    voltage_v: np.ndarray | None = None   # (N,) battery voltage, V (filled beyond its span: its end values)
+    voltage_source: str = ""
 
     @property
     def n(self) -> int:
@@ -88,8 +93,10 @@ def flight_data(topics: LogTopics) -> FlightData | None:
             t0 = grid[height_ok][0]
             ref = np.median(z[height_ok & (grid <= t0 + GROUND_WINDOW_S), 0])
             height = -(z[:, 0] - ref)
+    volt = resample(topics.voltage, grid)[0] if topics.voltage is not None and topics.voltage.t_s.size else None
     return FlightData(t_s=grid, dt_s=float(dt), gyro_rad_s=v[:, :3], accel_m_s2=v[:, 3:6], imu_ok=ok,
-                      outputs=out, outputs_ok=out_ok, height_m=height, height_ok=height_ok, attitude_rad=att)
+                      outputs=out, outputs_ok=out_ok, height_m=height, height_ok=height_ok, attitude_rad=att,
+                      voltage_v=volt[:, 0] if volt is not None else None, voltage_source=topics.voltage_source)
 
 
 def gyro_noise_std(gyro_rad_s: np.ndarray, mask: np.ndarray) -> np.ndarray:

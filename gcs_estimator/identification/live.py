@@ -9,11 +9,14 @@ constant and a result can be read at any time.
 
 Topics (seconds on the vehicle's clock, one row of values each): ``imu`` (gyro x, y, z rad/s, accel x, y,
 z m/s², FRD), ``outputs`` (motor outputs in the airframe's units), ``position`` (NED down m), ``attitude``
-(roll, pitch, yaw rad), ``landed`` (MAV_LANDED_STATE), ``armed`` (1/0). The last two are what a live link
-has and a log often lacks: they decide whether the vehicle is airborne.
+(roll, pitch, yaw rad), ``voltage`` (battery V), ``landed`` (MAV_LANDED_STATE), ``armed`` (1/0). The last two
+are what a live link has and a log often lacks: they decide whether the vehicle is airborne. The voltage
+scales the thrust as in the batch pipeline (battery.py), interpolated and held at its ends.
 
-The grid: the IMU's median period over its first ``calib_samples`` samples (restarted while nothing was
-used yet when the period changes, e.g. once the stream rate asked for takes effect), from the first of them.
+The grid: the IMU's period over its first ``calib_samples`` samples (restarted while nothing was used yet
+when the period changes, e.g. once the stream rate asked for takes effect), from the first of them; then
+its period and phase follow every IMU stamp since (resample.ClockTrack: the batch pipeline's fitted clock,
+built as the stamps arrive), so that the grid stays on the samples however long the flight.
 A chunk is processed once the IMU has passed its end and every other streamed topic has too (or is
 ``topic_late_s`` behind the IMU: it has a gap there, and resampling says so).
 
@@ -31,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs_estimator.config.airframe import Airframe
+from gcs_estimator.identification import battery as bat
 from gcs_estimator.identification import results as R
 from gcs_estimator.identification.dataset import IMU_MAX_GAP_PERIODS, LogTopics, flight_data
 from gcs_estimator.identification.filters import guard_rows
@@ -39,12 +43,13 @@ from gcs_estimator.identification.motor import normalized_command, saturated, th
 from gcs_estimator.identification.normal_eq import BlockGrams
 from gcs_estimator.identification.pipeline import IdentifyOptions, _assemble, diagnostics_from, fit_grams
 from gcs_estimator.identification.regressor import N_PARAMS, RegressorRows, applied_mean_weight, intervals
-from gcs_estimator.identification.resample import Series, resample
+from gcs_estimator.identification.resample import ClockTrack, Series, fit_clock, resample
 
 LANDED_ON_GROUND, LANDED_IN_AIR = 1, 2        # MAV_LANDED_STATE
 OUTPUT_GAP_PERIODS = 5.0
 GROUND_WINDOW_S = 1.0
-TOPICS = {"imu": 6, "position": 1, "attitude": 3, "landed": 1, "armed": 1}   # outputs: the airframe's rotors
+TOPICS = {"imu": 6, "position": 1, "attitude": 3, "voltage": 1, "landed": 1, "armed": 1}   # outputs: the rotors
+VOLTAGE_KEEP_EVERY = 10        # grid samples per voltage sample kept for the battery's statistics
 
 
 @dataclass(frozen=True)
@@ -147,6 +152,7 @@ class LiveIdentifier:
         self._noise_n = 0
         self._carry: np.ndarray | None = None     # last valid sample row (fill of invalid rows)
         self._fsum_hist: list[np.ndarray] = []
+        self._volt_hist: list[tuple[np.ndarray, np.ndarray]] = []    # (voltage, airborne), decimated
         self.out_of_order = getattr(self, "out_of_order", 0)
 
     def _set_grid(self) -> bool:
@@ -159,7 +165,10 @@ class LiveIdentifier:
             return True
         if not (dt > 0.0):
             return False
-        self.t0, self.dt = float(t[0]), dt
+        t0, dt = fit_clock(t)
+        self.t0, self.dt = float(t0), float(dt)
+        self.clock = ClockTrack(self.t0, self.dt)
+        self._clock_n = 0
         self._reset_fit()
         self.rows = RegressorRows(self.af.torque_matrix_m(), self.af.motor.thrust_curve, self.grid_s, dt,
                                   self.opts.bandwidth_rad_s, guard_rows(self.opts.bandwidth_rad_s, dt))
@@ -184,18 +193,21 @@ class LiveIdentifier:
         if not self._set_grid():
             return 0
         step = max(1, int(round(self.opts.block_s / self.dt)))
+        imu = self.buf["imu"]
+        self.clock.add(imu.t[self._clock_n:imu.n])
+        self._clock_n = imu.n
         done = 0
         while done < max_chunks:
             a = self.next_index
             b = a + step
-            t_end = self.t0 + b * self.dt
+            t_end = float(self.clock.time(b))
             if not self._ready(t_end, final):
                 if not final:
                     break
-                b = int(math.floor((self.buf["imu"].last_t - self.t0) / self.dt + 1e-9))
+                b = int(math.floor(self.clock.index(imu.last_t) + 1e-6))
                 if b <= a:
                     break
-            if not self._ground_ready(t_end, final):
+            if not self._ground_ready(t_end, final) or not self._voltage_ready(final):
                 break
             self._chunk(a, b)
             self.next_index = b
@@ -236,6 +248,12 @@ class LiveIdentifier:
         self._ground = float(np.median(z[t <= p0 + GROUND_WINDOW_S, 0])) if on_ground else math.nan
         return True
 
+    def _voltage_ready(self, final: bool) -> bool:
+        """With a thrust voltage in the airframe, the first rows wait (as for the position) for a voltage."""
+        if self.af.motor.thrust_voltage_v is None or self.buf["voltage"].n or final:
+            return True
+        return self.buf["imu"].last_t - self.t0 > self.live.position_wait_s
+
     def _fill(self, v: np.ndarray, ok: np.ndarray) -> np.ndarray:
         if not ok.all():
             idx = np.where(ok, np.arange(ok.size), -1)
@@ -263,7 +281,7 @@ class LiveIdentifier:
 
     def _chunk(self, a: int, b: int) -> None:
         """Grid samples a..b (b − a intervals)."""
-        grid = self.t0 + self.dt * np.arange(a, b + 1)
+        grid = self.clock.time(np.arange(a, b + 1))
         imu, imu_ok = self._series("imu", grid, False, IMU_MAX_GAP_PERIODS * self.dt)
         out_b = self.buf["outputs"]
         if out_b.n:
@@ -277,7 +295,7 @@ class LiveIdentifier:
         sat = saturated(x)
         good = imu_ok & out_ok & air & ~sat
         w = applied_mean_weight(self.af.motor.time_constant_s, self.dt) if self.applied else None
-        iv = intervals(imu[:, :3], imu[:, 3:], x, good, self.dt, applied_weight=w)
+        iv = intervals(imu[:, :3], imu[:, 3:], x, good, self.dt, applied_weight=w, supply=self._supply(grid, air))
         rot, trans, _ = self.rows(iv)
         self.g_rot.add(rot)
         self.g_tr.add([trans])
@@ -287,6 +305,29 @@ class LiveIdentifier:
         self.airborne_rows += int(air[:n].sum())
         self.saturated_airborne_rows += int((air[:n] & sat[:n]).sum())
         self._keep_noise(imu[:, :3], good)
+
+    def _supply(self, grid: np.ndarray, air: np.ndarray) -> np.ndarray | None:
+        """The battery's thrust factor on the chunk's grid (None: not corrected); keeps the voltage's statistics."""
+        if self.buf["voltage"].n == 0:
+            return None
+        v = self._series("voltage", grid, False, math.inf)[0][:, 0]
+        n = grid.size - 1
+        self._volt_hist.append((v[:n:VOLTAGE_KEEP_EVERY].copy(), air[:n:VOLTAGE_KEEP_EVERY].copy()))
+        return bat.supply_scale(v, self.af.motor.thrust_voltage_v) if self._corrects() else None
+
+    def _corrects(self) -> bool:
+        return (self.af.motor.thrust_voltage_v is not None and self.af.motor.actuator_feedback == "commanded"
+                and self.buf["voltage"].n > 0)
+
+    def battery_stats(self) -> dict:
+        if self._volt_hist:
+            v = np.concatenate([h[0] for h in self._volt_hist])
+            air = np.concatenate([h[1] for h in self._volt_hist])
+        else:
+            v = air = None
+        return bat.stats(v, air, self.af.motor.thrust_voltage_v, self._corrects() and v is not None, self.voltage_source)
+
+    voltage_source = ""
 
     def _keep_noise(self, gyro: np.ndarray, good: np.ndarray) -> None:
         d2 = np.diff(gyro, n=2, axis=0)
@@ -325,6 +366,7 @@ class LiveIdentifier:
         else:
             diag = diagnostics_from(self.g_rot, self.gyro_noise_std(), dt, self.airborne_rows,
                                     self.saturated_airborne_rows, self.opts)
+            diag["battery"] = self.battery_stats()
             res = fit_grams(self.af, self.opts, self.g_rot, self.g_tr, self.grid_s, self.fit_tau, diag)
         self._cached, self._cached_rows = res, self.rows_done
         return res
@@ -344,6 +386,8 @@ class LiveIdentifier:
         out.imu = series("imu")
         out.attitude = series("attitude")
         out.position = series("position")
+        out.voltage = series("voltage")
+        out.voltage_source = self.voltage_source
         ob = self.buf["outputs"]
         if ob.n:
             period = _median_period(ob.t[:ob.n])

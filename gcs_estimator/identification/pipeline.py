@@ -19,6 +19,7 @@ from typing import Callable
 import numpy as np
 
 from gcs_estimator.config.airframe import Airframe
+from gcs_estimator.identification import battery as bat
 from gcs_estimator.identification import results as R
 from gcs_estimator.identification.dataset import FlightData, gyro_noise_std
 from gcs_estimator.identification.filters import LowPass, guard_rows
@@ -69,6 +70,14 @@ class Prepared:
     saturated: np.ndarray      # (N,)
     grid_s: np.ndarray         # τ candidates
     fit_tau: bool
+    supply: np.ndarray | None = None   # (N,) the battery's thrust factor (V/V_ref)²; None: not corrected
+
+
+def corrects_voltage(af: Airframe, voltage_v: np.ndarray | None) -> bool:
+    """The thrust is scaled by the battery: the airframe says at which voltage its thrust holds, the telemetry
+    has the voltage, and the outputs are commands (applied outputs already carry the battery's share)."""
+    return (af.motor.thrust_voltage_v is not None and voltage_v is not None
+            and af.motor.actuator_feedback == "commanded")
 
 
 def prepare(data: FlightData, af: Airframe, opts: IdentifyOptions) -> Prepared:
@@ -82,12 +91,15 @@ def prepare(data: FlightData, af: Airframe, opts: IdentifyOptions) -> Prepared:
         grid, fit_tau = np.array([0.0 if applied else af.motor.time_constant_s]), False
     else:
         grid, fit_tau = tau_grid(opts.tau_max_s, opts.tau_points), True
-    return Prepared(x, good, air, sat, grid, fit_tau)
+    supply = bat.supply_scale(data.voltage_v, af.motor.thrust_voltage_v) if corrects_voltage(af, data.voltage_v) \
+        else None
+    return Prepared(x, good, air, sat, grid, fit_tau, supply)
 
 
 def _intervals(data: FlightData, af: Airframe, prep: Prepared):
     w = applied_mean_weight(af.motor.time_constant_s, data.dt_s) if af.motor.actuator_feedback == "applied" else None
-    return intervals(data.gyro_rad_s, data.accel_m_s2, prep.command, prep.good, data.dt_s, applied_weight=w)
+    return intervals(data.gyro_rad_s, data.accel_m_s2, prep.command, prep.good, data.dt_s, applied_weight=w,
+                     supply=prep.supply)
 
 
 def _accumulate(data: FlightData, af: Airframe, prep: Prepared, opts: IdentifyOptions,
@@ -109,10 +121,13 @@ def _accumulate(data: FlightData, af: Airframe, prep: Prepared, opts: IdentifyOp
     return g_rot, g_tr
 
 
-def _diagnostics(data: FlightData, prep: Prepared, g_rot: BlockGrams, opts: IdentifyOptions) -> dict:
+def _diagnostics(data: FlightData, af: Airframe, prep: Prepared, g_rot: BlockGrams, opts: IdentifyOptions) -> dict:
     sigma = gyro_noise_std(data.gyro_rad_s, prep.good)
     airborne = int(prep.airborne.sum())
-    return diagnostics_from(g_rot, sigma, data.dt_s, airborne, int((prep.saturated & prep.airborne).sum()), opts)
+    diag = diagnostics_from(g_rot, sigma, data.dt_s, airborne, int((prep.saturated & prep.airborne).sum()), opts)
+    diag["battery"] = bat.stats(data.voltage_v, prep.airborne, af.motor.thrust_voltage_v, prep.supply is not None,
+                                data.voltage_source)
+    return diag
 
 
 def diagnostics_from(g_rot: BlockGrams, sigma: np.ndarray, dt_s: float, airborne_rows: int,
@@ -147,7 +162,7 @@ def identify(data: FlightData, af: Airframe, opts: IdentifyOptions = IdentifyOpt
         return _assemble(af, opts, None, None, {"imu_rate_hz": 1.0 / data.dt_s}, f"{missing}: cannot identify", missing)
     prep = prepare(data, af, opts)
     g_rot, g_tr = _accumulate(data, af, prep, opts, progress)
-    return fit_grams(af, opts, g_rot, g_tr, prep.grid_s, prep.fit_tau, _diagnostics(data, prep, g_rot, opts))
+    return fit_grams(af, opts, g_rot, g_tr, prep.grid_s, prep.fit_tau, _diagnostics(data, af, prep, g_rot, opts))
 
 
 def fit_grams(af: Airframe, opts: IdentifyOptions, g_rot: BlockGrams, g_tr: BlockGrams, grid_s: np.ndarray,
@@ -187,11 +202,12 @@ def _lift_weights(rot, g_tr: BlockGrams, grid_s: np.ndarray, fit_tau: bool, af: 
 def _assemble(af, opts, rot, trans, diag, base, missing) -> R.IdentificationResult:
     ratios = R.inertia_ratio_estimates(rot, diag, opts, base)
     beta = R.beta_estimate(trans, diag.get("usable_s", 0.0), base, opts)
-    t_max, mass = R.scale_estimates(beta, af.mass_kg, af.max_thrust_per_motor_n)
+    caveat = bat.scale_caveat(diag.get("battery"), opts.rel_2sigma_max)
+    t_shown, t_max, mass = R.scale_estimates(beta, af.mass_kg, af.max_thrust_per_motor_n, caveat[:3])
     inertia = tuple(R._scaled(r, t_max, "kg·m²") for r in ratios)
     hover = R.Estimate(beta.value * R.G_M_S2 / af.n_rotors, beta.std * R.G_M_S2 / af.n_rotors, beta.valid,
                        "identified", beta.reason, "")
-    notes = []
+    notes = [caveat[3]] if caveat[3] else []
     if af.mass_kg is not None and af.max_thrust_per_motor_n is not None and beta.valid:
         m_id = beta.value * af.max_thrust_per_motor_n
         notes.append(f"mass and max thrust both given: the flight says m = {m_id:.3f} ± {beta.std * af.max_thrust_per_motor_n:.3f} kg "
@@ -199,7 +215,7 @@ def _assemble(af, opts, rot, trans, diag, base, missing) -> R.IdentificationResu
     if af.damping_n_m_s_rad is not None and af.max_thrust_per_motor_n is None:
         notes.append("damping_n_m_s_rad is used only with max_thrust_per_motor_n; identified instead")
     res = R.IdentificationResult(
-        inertia_kg_m2=inertia, mass_kg=mass, max_thrust_per_motor_n=t_max,
+        inertia_kg_m2=inertia, mass_kg=mass, max_thrust_per_motor_n=t_shown,
         motor_time_constant_s=R.tau_estimate(rot, ratios, af.motor.time_constant_s,
                                              af.motor.actuator_feedback == "applied", opts, base),
         damping_n_m_s_rad=tuple(R.damping_estimates(

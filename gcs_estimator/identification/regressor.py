@@ -16,6 +16,9 @@ Translational (body z): the accelerometer's specific force along body z is −Σ
 Interval form: every quantity describes the interval [t_k, t_{k+1}): ω̇ = (ω_{k+1} − ω_k)/dt, ω and f_z
 their interval means, the command held over it (its lag output averaged over it). Then every column goes
 through the same low-pass (filters.LowPass), so the differenced rate never enters unfiltered.
+
+Battery: with a supply factor s = (V/V_ref)² (battery.py) every thrust fraction is s·thrust_curve(lag_τ(u)):
+the command passes the motor lag, the voltage scales what the motor makes of it.
 """
 
 from __future__ import annotations
@@ -42,13 +45,14 @@ class Intervals:
     accel_z_m_s2: np.ndarray      # (m,) interval mean specific force along body z (hover ≈ −g)
     command: np.ndarray           # (m, n) normalized command x in [0, 1] acting over the interval
     good: np.ndarray              # (m,) bool: every input valid, airborne, not saturated
+    supply: np.ndarray | None = None   # (m,) thrust factor of the battery, (V/V_ref)², interval mean; None: 1
 
     def __len__(self) -> int:
         return int(self.good.shape[0])
 
     def rows(self, s: slice) -> "Intervals":
         return Intervals(self.domega_rad_s2[s], self.omega_rad_s[s], self.accel_z_m_s2[s], self.command[s],
-                         self.good[s])
+                         self.good[s], None if self.supply is None else self.supply[s])
 
 
 def applied_mean_weight(time_constant_s: float | None, dt_s: float) -> float:
@@ -64,19 +68,21 @@ def applied_mean_weight(time_constant_s: float | None, dt_s: float) -> float:
 
 
 def intervals(gyro_rad_s: np.ndarray, accel_m_s2: np.ndarray, command: np.ndarray, good: np.ndarray,
-              dt_s: float, applied_weight: float | None = None) -> Intervals:
+              dt_s: float, applied_weight: float | None = None, supply: np.ndarray | None = None) -> Intervals:
     """Samples on the IMU clock (N rows) → N − 1 intervals. ``good`` (N,) marks trusted samples; an
     interval is good when both ends are. ``applied_weight`` None: the outputs are commands held from their
     stamp (the interval takes its start's); a number w: they are applied thrusts sampled at the IMU times
-    (the interval takes (1 − w)·start + w·end, :func:`applied_mean_weight`)."""
+    (the interval takes (1 − w)·start + w·end, :func:`applied_mean_weight`). ``supply`` (N,): the battery's
+    thrust factor at the samples (battery.supply_scale), the interval takes the mean of its ends."""
     g = np.asarray(gyro_rad_s, dtype=float)
     u = np.asarray(command, dtype=float)
     ok = np.asarray(good, dtype=bool)
     w = applied_weight
+    s = None if supply is None else 0.5 * (supply[1:] + supply[:-1])
     return Intervals(domega_rad_s2=np.diff(g, axis=0) / dt_s, omega_rad_s=0.5 * (g[1:] + g[:-1]),
                      accel_z_m_s2=0.5 * (accel_m_s2[1:, 2] + accel_m_s2[:-1, 2]),
                      command=u[:-1] if w is None else (1.0 - w) * u[:-1] + w * u[1:],
-                     good=ok[1:] & ok[:-1])
+                     good=ok[1:] & ok[:-1], supply=s)
 
 
 def _axis_layout(k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -118,6 +124,8 @@ class RegressorRows:
         prods = np.column_stack([w[:, 1] * w[:, 2], w[:, 2] * w[:, 0], w[:, 0] * w[:, 1]])
         cols = [c.domega_rad_s2, w, prods, np.ones((len(c), 1))]
         fs = [thrust_fraction(lag(c.command), self.curve) for lag in self._lags]      # (m, n) per τ
+        if c.supply is not None:
+            fs = [f * c.supply[:, None] for f in fs]                                     # the battery's share
         cols += [f @ self.B.T for f in fs]                                              # (m, 3) per τ
         cols += [np.column_stack([f.sum(axis=1) for f in fs]), -c.accel_z_m_s2[:, None]]
         return np.hstack(cols)

@@ -76,19 +76,27 @@ def _scaled(ratio: Estimate, scale: Estimate, unit: str) -> Estimate:
     return Estimate(v, abs(v) * rel, valid, "identified", "" if valid else (ratio.reason or scale.reason), unit)
 
 
-def scale_estimates(beta: Estimate, mass_given: float | None, tmax_given: float | None
-                    ) -> tuple[Estimate, Estimate]:
-    """(max thrust per motor, mass) from β = m/T_max and whichever absolute figure the airframe gives."""
+def scale_estimates(beta: Estimate, mass_given: float | None, tmax_given: float | None,
+                    caveat: tuple[float, str, str] = (0.0, "", "")) -> tuple[Estimate, Estimate, Estimate]:
+    """(max thrust per motor as reported, the max thrust that scales the other figures, mass) from
+    β = m/T_max and whichever absolute figure the airframe gives. ``caveat`` (battery.scale_caveat): the
+    relative std a given max thrust's scale gets (NaN: unknown), why the figures it scales are not valid,
+    why an identified max thrust is not valid."""
     unit_t, unit_m = "N", "kg"
+    rel, why_given, why_identified = caveat
     if tmax_given is not None:
-        t = Estimate(tmax_given, 0.0, True, "given", "", unit_t)
+        shown = Estimate(tmax_given, 0.0, True, "given", "", unit_t)
+        std = tmax_given * rel if math.isfinite(rel) else 0.0
+        t = Estimate(tmax_given, std, not why_given, "given", why_given, unit_t)
     elif mass_given is not None and math.isfinite(beta.value) and beta.value > 0:
         v = mass_given / beta.value
         t = Estimate(v, v * beta.std / beta.value, beta.valid, "identified", beta.reason, unit_t)
+        shown = t if not why_identified else Estimate(v, t.std, False, "identified", beta.reason or why_identified,
+                                                      unit_t)
     else:
         why = beta.reason if mass_given is not None else \
             "no absolute scale: give mass_kg or max_thrust_per_motor_n in the airframe (the ratios are identified)"
-        t = Estimate(math.nan, math.nan, False, "identified", why, unit_t)
+        t = shown = Estimate(math.nan, math.nan, False, "identified", why, unit_t)
     if mass_given is not None:
         m = Estimate(mass_given, 0.0, True, "given", "", unit_m)
     elif tmax_given is not None:
@@ -96,7 +104,7 @@ def scale_estimates(beta: Estimate, mass_given: float | None, tmax_given: float 
         m = Estimate(m.value, m.std, m.valid, "identified", m.reason, unit_m)
     else:
         m = Estimate(math.nan, math.nan, False, "identified", t.reason, unit_m)
-    return t, m
+    return shown, t, m
 
 
 def inertia_ratio_estimates(rot, diag: dict, opts, base_reason: str) -> list[Estimate]:

@@ -8,8 +8,11 @@ The same messages, units and rules as the tlog reader (gcs_estimator/logs/tlog.p
 - outputs: SERVO_OUTPUT_RAW servo1.. of port 0 (µs; time_usec is a uint32) for an airframe with
   ``command = "pwm"``, ACTUATOR_OUTPUT_STATUS actuator[0..] for ``"normalized"``;
 - ATTITUDE (time_boot_ms; rad), LOCAL_POSITION_NED z (time_boot_ms; m, NED);
-- the landed state (EXTENDED_SYS_STATE) and armed flag (HEARTBEAT) carry no time stamp: they are put at the
-  vehicle time of the last stamped message heard before them.
+- battery voltage: SYS_STATUS voltage_battery (mV; UINT16_MAX unknown) — else, while no SYS_STATUS has
+  carried one, BATTERY_STATUS id 0: the sum of its cells ``voltages`` (mV; UINT16_MAX unused, as PX4 sends
+  the pack's voltage in cell 0) and ``voltages_ext`` (0 unused);
+- the landed state (EXTENDED_SYS_STATE), armed flag (HEARTBEAT) and the battery voltage carry no time stamp:
+  they are put at the vehicle time of the last stamped message heard before them.
 
 Time is each message's own stamp, never the arrival time: uint32 counters are unwrapped; a uint32 µs clock
 that wrapped before listening began is shifted by whole periods onto the IMU's; a topic stamped in UNIX time
@@ -23,7 +26,8 @@ import collections
 import math
 
 from gcs_estimator.link.listener import Item, M
-from gcs_estimator.logs.common import EPOCH_US, MG_TO_M_S2, MRAD_TO_RAD
+from gcs_estimator.logs.common import (EPOCH_US, MG_TO_M_S2, MRAD_TO_RAD, battery_status_voltage_v,
+                                       sys_status_voltage_v)
 
 IMU_KINDS = {M.MAVLINK_MSG_ID_HIGHRES_IMU: "HIGHRES_IMU", M.MAVLINK_MSG_ID_SCALED_IMU: "SCALED_IMU",
              M.MAVLINK_MSG_ID_RAW_IMU: "RAW_IMU"}
@@ -88,6 +92,8 @@ class TopicDecoder:
         self.notes: list[str] = []
         self.output_kind = "SERVO_OUTPUT_RAW" if command == "pwm" else "ACTUATOR_OUTPUT_STATUS"
         self.outputs_other_seen = False
+        self.voltage_source = ""
+        self._voltage_t = -math.inf
 
     # --- clocks -------------------------------------------------------------------------------
     def _stamp_ms(self, key: str, raw: float) -> float:
@@ -148,10 +154,28 @@ class TopicDecoder:
         elif mid == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
             if math.isfinite(self._latest_stamp):
                 self.sink("landed", self._latest_stamp, (float(it.msg.landed_state),))
+        elif mid in (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_BATTERY_STATUS):
+            self._voltage(it)
         elif mid == M.MAVLINK_MSG_ID_HEARTBEAT:
             hb = it.msg
             if math.isfinite(self._latest_stamp) and hb.type != M.MAV_TYPE_GCS:
                 self.sink("armed", self._latest_stamp, (float(bool(hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)),))
+
+    def _voltage(self, it: Item) -> None:
+        if not math.isfinite(self._latest_stamp):
+            return
+        if it.msg_id == M.MAVLINK_MSG_ID_SYS_STATUS:
+            v, name = sys_status_voltage_v(it.msg), "SYS_STATUS voltage_battery"
+        elif self.voltage_source.startswith("SYS_STATUS") or it.msg.id != 0:
+            return
+        else:
+            v, name = battery_status_voltage_v(it.msg), "BATTERY_STATUS voltages"
+        if v is None or self._latest_stamp <= self._voltage_t:
+            return                     # one sample per stamp (both messages may follow the same IMU sample)
+        self._voltage_t = self._latest_stamp
+        self.voltage_source = name
+        self.rates[name.split()[0]].add(self._latest_stamp)
+        self.sink("voltage", self._latest_stamp, (v,))
 
     def _wrap_align(self, t: float) -> float:
         """A uint32 µs clock that wrapped before listening began: whole periods onto the IMU's (since boot)."""

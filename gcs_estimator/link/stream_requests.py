@@ -7,8 +7,8 @@ COMMAND_ACK names the command, not the message), each re-sent after ``ack_timeou
 Fallbacks: an IMU message that is refused is replaced by the next kind (HIGHRES_IMU → SCALED_IMU →
 RAW_IMU); on an ArduPilot vehicle, messages refused or unanswered are asked for with REQUEST_DATA_STREAM
 (ArduCopter's groups: RAW_SENSORS has RAW_IMU, RC_CHANNELS SERVO_OUTPUT_RAW, POSITION LOCAL_POSITION_NED,
-EXTRA1 ATTITUDE, EXTENDED_STATUS EXTENDED_SYS_STATE), which has no answer: whether it worked shows in the
-measured rates.
+EXTRA1 ATTITUDE, EXTENDED_STATUS SYS_STATUS and EXTENDED_SYS_STATE), which has no answer: whether it worked
+shows in the measured rates. SYS_STATUS carries the battery voltage (the thrust's scale, battery.py): 10 Hz.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ DATA_STREAM = {M.MAVLINK_MSG_ID_RAW_IMU: M.MAV_DATA_STREAM_RAW_SENSORS,
                M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: M.MAV_DATA_STREAM_RC_CHANNELS,
                M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: M.MAV_DATA_STREAM_POSITION,
                M.MAVLINK_MSG_ID_ATTITUDE: M.MAV_DATA_STREAM_EXTRA1,
+               M.MAVLINK_MSG_ID_SYS_STATUS: M.MAV_DATA_STREAM_EXTENDED_STATUS,
                M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: M.MAV_DATA_STREAM_EXTENDED_STATUS}
 
 
@@ -34,13 +35,17 @@ def msg_name(msg_id: int) -> str:
     return cls.msgname if cls is not None else str(msg_id)
 
 
+VOLTAGE_HZ = 10.0
+
+
 def wanted_streams(autopilot: int | None, command: str, imu_hz: float, slow_hz: float = 50.0) -> dict[int, float]:
     """Message id → rate (Hz) for a vehicle whose HEARTBEAT says ``autopilot`` and an airframe whose outputs
     are ``command`` ("pwm" | "normalized")."""
     imu = M.MAVLINK_MSG_ID_RAW_IMU if autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA else M.MAVLINK_MSG_ID_HIGHRES_IMU
     out = M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW if command == "pwm" else M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS
     return {imu: imu_hz, out: imu_hz, M.MAVLINK_MSG_ID_ATTITUDE: slow_hz,
-            M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: slow_hz, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0}
+            M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: slow_hz, M.MAVLINK_MSG_ID_SYS_STATUS: VOLTAGE_HZ,
+            M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0}
 
 
 @dataclass

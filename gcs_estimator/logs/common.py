@@ -9,6 +9,20 @@ from gcs_estimator.identification.resample import Series
 MG_TO_M_S2 = 9.80665e-3      # MAVLink SCALED_IMU / RAW_IMU acceleration unit mG
 MRAD_TO_RAD = 1e-3           # MAVLink SCALED_IMU / RAW_IMU angular rate unit mrad/s
 EPOCH_US = 1e15              # a time_usec above this (2001) is UNIX time, below it time since boot
+UINT16_MAX = 65535           # MAVLink's "unknown" / "unused" for uint16 voltages
+
+
+def sys_status_voltage_v(msg) -> float | None:
+    """SYS_STATUS.voltage_battery in V, None when unknown."""
+    mv = int(msg.voltage_battery)
+    return mv * 1e-3 if 0 < mv < UINT16_MAX else None
+
+
+def battery_status_voltage_v(msg) -> float | None:
+    """BATTERY_STATUS: the pack's voltage (V) as the sum of the cells it reports, None when none is reported."""
+    cells = [v for v in msg.voltages if 0 < v < UINT16_MAX]
+    cells += [v for v in getattr(msg, "voltages_ext", None) or () if 0 < v < UINT16_MAX]
+    return sum(cells) * 1e-3 if cells else None
 
 
 def unwrap_counter(t: np.ndarray, modulus: float) -> np.ndarray:

@@ -4,7 +4,8 @@ Records (first instance), time from each record's own TimeUS (µs since boot; Ti
 - IMU: GyrX/Y/Z rad/s, AccX/Y/Z m/s² (FRD);
 - ATT: Roll, Pitch, Yaw degrees;
 - position: XKF1 (core 0) PD m (NED down) — else NKF1 PD — else POS RelHomeAlt m (up);
-- outputs: RCOU C1..Cn, PWM µs (command = "pwm"; DataFlash logs no normalized outputs).
+- outputs: RCOU C1..Cn, PWM µs (command = "pwm"; DataFlash logs no normalized outputs);
+- battery voltage: BAT (instance 0: ``Inst``, ``Instance`` in older logs) Volt, V.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from gcs_estimator.identification.dataset import LogTopics
 from gcs_estimator.identification.resample import Series, median_period_s
 from gcs_estimator.logs.common import imu_series
 
-WANTED = {"IMU", "ATT", "RCOU", "XKF1", "NKF1", "POS"}
+WANTED = {"IMU", "ATT", "RCOU", "XKF1", "NKF1", "POS", "BAT"}
 OUTPUT_GAP_PERIODS = 5.0
 
 
@@ -45,6 +46,8 @@ def _collect(path: Path) -> dict[str, list]:
             continue
         if t in ("XKF1", "NKF1") and not _first_instance(m, "C"):
             continue
+        if t == "BAT" and not (_first_instance(m, "Inst") and _first_instance(m, "Instance")):
+            continue
         out[t].append(m)
     return out
 
@@ -70,6 +73,11 @@ def read_dataflash(path: Path, command: str, n_outputs: int) -> LogTopics:
             break
     else:
         out.notes.append("no XKF1 / NKF1 / POS: airborne judged from the thrust")
+    bats = [m for m in recs.get("BAT", []) if getattr(m, "Volt", 0.0) > 0.0]
+    if bats:
+        out.voltage = Series(np.array([_time_s(m) for m in bats]), np.array([[m.Volt] for m in bats], dtype=float))
+        out.voltage_source = "BAT Volt"
+        out.source += ", BAT (battery voltage)"
     if command != "pwm":
         out.missing.append("no actuator outputs in LOG: DataFlash logs PWM (RCOU) only, the airframe says "
                            "command = 'normalized' (use command = 'pwm' with pwm_min_us / pwm_max_us)")

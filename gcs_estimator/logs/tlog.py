@@ -5,7 +5,10 @@ The vehicle is the system id that sends the most IMU messages. Messages and unit
   (time_usec; mG, mrad/s as common.xml gives them);
 - ATTITUDE (time_boot_ms; rad), LOCAL_POSITION_NED (time_boot_ms; z m, NED);
 - outputs: ACTUATOR_OUTPUT_STATUS actuator[0..] (time_usec; normalized) for command = "normalized",
-  SERVO_OUTPUT_RAW servo1_raw.. (time_usec, uint32; µs; port 0 = outputs 1–8, port 1 = 9–16) for "pwm".
+  SERVO_OUTPUT_RAW servo1_raw.. (time_usec, uint32; µs; port 0 = outputs 1–8, port 1 = 9–16) for "pwm";
+- battery voltage: SYS_STATUS voltage_battery (mV) — else BATTERY_STATUS id 0, the sum of its cells (mV).
+  Neither carries a stamp: each sample takes the stamp of the last IMU message before it in the log (as
+  ``listen`` does live).
 Time comes from those fields, never from the log's record stamps — except to put a topic stamped in UNIX
 time on the same clock as one stamped since boot (the median offset of the record stamps), which is noted.
 Counters that wrap (uint32 ms and µs) are unwrapped.
@@ -21,10 +24,13 @@ import numpy as np
 
 from gcs_estimator.identification.dataset import LogTopics
 from gcs_estimator.identification.resample import Series, median_period_s
-from gcs_estimator.logs.common import EPOCH_US, MG_TO_M_S2, MRAD_TO_RAD, imu_series, unwrap_counter
+from gcs_estimator.logs.common import (EPOCH_US, MG_TO_M_S2, MRAD_TO_RAD, battery_status_voltage_v, imu_series,
+                                       sys_status_voltage_v, unwrap_counter)
 
 IMU_TYPES = ("HIGHRES_IMU", "SCALED_IMU", "RAW_IMU")
-WANTED = set(IMU_TYPES) | {"ATTITUDE", "LOCAL_POSITION_NED", "ACTUATOR_OUTPUT_STATUS", "SERVO_OUTPUT_RAW", "HEARTBEAT"}
+VOLTAGE_TYPES = {"SYS_STATUS": sys_status_voltage_v, "BATTERY_STATUS": battery_status_voltage_v}
+WANTED = set(IMU_TYPES) | set(VOLTAGE_TYPES) | {"ATTITUDE", "LOCAL_POSITION_NED", "ACTUATOR_OUTPUT_STATUS",
+                                                "SERVO_OUTPUT_RAW", "HEARTBEAT"}
 HIGHRES_ACCEL_GYRO = 0b111111
 OUTPUT_GAP_PERIODS = 5.0
 
@@ -36,11 +42,20 @@ def _collect(path: Path) -> dict[int, dict[str, list]]:
 
     mlog = mavutil.mavlink_connection(str(path), robust_parsing=True)
     out: dict[int, dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    last_imu: dict[int, float] = {}          # sysid → its latest IMU stamp, s (the stamp-less messages' time)
     try:
         while (m := mlog.recv_msg()) is not None:
             t = m.get_type()
-            if t in WANTED:
-                out[m.get_srcSystem()][t].append((float(getattr(m, "_timestamp", 0.0)), m))
+            if t not in WANTED:
+                continue
+            sysid = m.get_srcSystem()
+            if t in IMU_TYPES:
+                last_imu[sysid] = m.time_boot_ms * 1e-3 if t == "SCALED_IMU" else m.time_usec * 1e-6
+            if t in VOLTAGE_TYPES:
+                if sysid in last_imu:
+                    out[sysid][t].append((last_imu[sysid], m))
+                continue
+            out[sysid][t].append((float(getattr(m, "_timestamp", 0.0)), m))
     finally:
         mlog.close()
     return out
@@ -158,4 +173,17 @@ def read_tlog(path: Path, command: str, n_outputs: int) -> LogTopics:
     else:
         out.notes.append("no LOCAL_POSITION_NED: airborne judged from the thrust")
     _outputs(msgs, out, clock, command, n_outputs)
+    _voltage(msgs, out)
     return out
+
+
+def _voltage(msgs: dict, out: LogTopics) -> None:
+    for name, get in VOLTAGE_TYPES.items():
+        recs = [(t, get(m)) for t, m in msgs.get(name, []) if name == "SYS_STATUS" or m.id == 0]
+        recs = [(t, v) for t, v in recs if v is not None]
+        if recs:
+            t = np.array([r[0] for r in recs])
+            out.voltage = Series(t, np.array([[r[1]] for r in recs]))
+            out.voltage_source = f"{name} {'voltage_battery' if name == 'SYS_STATUS' else 'voltages'}"
+            out.source += f", {name} (battery voltage)"
+            return

@@ -7,7 +7,9 @@ where the topic has one: when the sample was taken):
 - attitude: ``vehicle_attitude`` q[4] (w, x, y, z);
 - position: ``vehicle_local_position`` z (NED, m);
 - outputs: ``actuator_motors`` control[i] (normalized thrust, after PX4's allocation) for command =
-  "normalized", ``actuator_outputs`` output[i] (PWM µs, after PX4's thrust model THR_MDL_FAC) for "pwm".
+  "normalized", ``actuator_outputs`` output[i] (PWM µs, after PX4's thrust model THR_MDL_FAC) for "pwm";
+- battery voltage: ``battery_status`` voltage_v (V; else voltage_filtered_v, which older PX4 logs; samples
+  at 0 V, a battery not connected, left out).
 """
 
 from __future__ import annotations
@@ -77,6 +79,19 @@ def _outputs(ulog, out: LogTopics, command: str, n: int) -> None:
     out.source += f", {name} ({1.0 / median_period_s(t):.0f} Hz)"
 
 
+def _voltage(ulog, out: LogTopics) -> None:
+    d = _topic(ulog, "battery_status")
+    field = next((f for f in ("voltage_v", "voltage_filtered_v") if d is not None and f in d), None)
+    if field is None:
+        return
+    t, v = np.asarray(d["timestamp"], dtype=float) * 1e-6, np.asarray(d[field], dtype=float)
+    keep = v > 0.0
+    if keep.any():
+        out.voltage = Series(t[keep], v[keep, None])
+        out.voltage_source = f"battery_status {field}"
+        out.source += f", battery_status ({field})"
+
+
 def read_ulog(path: Path, command: str, n_outputs: int) -> LogTopics:
     from pyulog import ULog
 
@@ -92,6 +107,7 @@ def read_ulog(path: Path, command: str, n_outputs: int) -> LogTopics:
     else:
         out.notes.append("no vehicle_local_position: airborne judged from the thrust")
     _outputs(ulog, out, command, n_outputs)
+    _voltage(ulog, out)
     ver = ulog.msg_info_dict.get("ver_hw", "")
     if ver:
         out.notes.append(f"PX4 hardware {ver}, SYS_AUTOSTART {ulog.initial_parameters.get('SYS_AUTOSTART', '?')}")

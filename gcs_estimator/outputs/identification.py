@@ -79,6 +79,7 @@ def timeseries_columns(data: FlightData, prep_command: np.ndarray | None, airbor
     for j, ax in enumerate(("roll", "pitch", "yaw")):
         cols[f"{ax}_rad"] = data.attitude_rad[:, j] if data.attitude_rad is not None else nan
     cols["height_m"] = data.height_m if data.height_m is not None else nan
+    cols["battery_v"] = data.voltage_v if data.voltage_v is not None else nan
     if prep_command is not None:
         for i in range(prep_command.shape[1]):
             cols[f"out{i + 1}_frac"] = prep_command[:, i]

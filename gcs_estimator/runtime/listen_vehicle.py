@@ -112,6 +112,7 @@ class VehicleSession:
                                                self.send, self.say)
         if self.requests is not None:
             self.requests.poll(now)
+        self.ident.voltage_source = self.decoder.voltage_source
         self.ident.process(max_chunks=CHUNKS_PER_TICK)
 
     # --- live estimates ---------------------------------------------------------------------
@@ -130,7 +131,7 @@ class VehicleSession:
         li = self.ident
         if not math.isfinite(li.dt):
             return math.nan
-        return self.vehicle_time_s - (li.t0 + li.next_index * li.dt)
+        return self.vehicle_time_s - float(li.clock.time(li.next_index))
 
     def record(self, res: IdentificationResult) -> None:
         """One row of live_estimates.csv, and an event when a figure turns valid or invalid."""
@@ -169,6 +170,7 @@ class VehicleSession:
         this vehicle's own; with one vehicle, the whole session's)."""
         from gcs_estimator.runtime.identify import _write_outputs
 
+        self.ident.voltage_source = self.decoder.voltage_source
         self.ident.finish()
         res = self.ident.result()
         if self.decoder.outputs_other_seen and res.missing:
