@@ -16,7 +16,9 @@ live_estimates.csv, once a second; ``—`` never), and the same figures from the
 tlog (``gcs-estimator identify``: all rows at once; the pipeline's batch mode, the same model — a check of
 the incremental form, not an independent method). The max thrust given the mass comes from that batch fit
 (listen is run with the max thrust given). Motor τ truth: the vehicle's lag; with an asymmetric one (spin up
-τu, down τd) the first-order equivalent 2 τu τd / (τu + τd), which a small oscillation sees.
+τu, down τd) its first-order equivalent (τu + τd)/2: the first harmonic of such a lag driven by a small
+sinusoid lags like a first order of 18.7, 18.6, 18.4, 18.1 ms at 1, 2, 4, 8 Hz for τu = 12.5, τd = 25 ms
+(their mean 18.75), and the pipeline on a synthetic flight with that lag finds 18.3 ms.
 
     nice -n 10 .venv/bin/python bench/bench_listen.py [N_SEEDS] [VEHICLE,...] [SPEEDUP]
 """
@@ -61,7 +63,7 @@ def truth(config: Path) -> dict:
     tau = v.motor_time_constant_s
     if act.enabled:
         up, down = act.spin_up_time_constant_s, act.spin_down_time_constant_s
-        tau = 2 * up * down / (up + down)
+        tau = 0.5 * (up + down)
     return {"Ixx": v.inertia_kg_m2[0], "Iyy": v.inertia_kg_m2[1], "Izz": v.inertia_kg_m2[2], "mass": v.mass_kg,
             "T_max|m": v.max_thrust_per_motor_n, "tau": tau}
 

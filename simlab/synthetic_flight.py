@@ -1,6 +1,8 @@
 """A small pure-numpy multirotor for the identification tests: rigid-body rotation with rotor damping, a
 constant disturbance torque, first-order motor lag on the command, a quadratic thrust curve, a rate
-controller flying chirps on each axis, and noisy, biased gyro and accelerometer at 250 Hz.
+controller flying chirps on each axis, and noisy, biased gyro and accelerometer at 250 Hz. Optionally a
+battery (:class:`SagBattery`) whose voltage sags with the thrust and drains with time, the thrust scaled by
+(V / V_full)² as an ESC on a battery gives it (gcs_estimator/identification/battery.py), the voltage logged.
 
 Independent of both packages' physics (its own RK4 on ω and the motor states). Timing: at t_k the gyro
 and accelerometer are sampled, the controller computes the command u_k, which is held over
@@ -21,6 +23,18 @@ G = 9.80665
 
 
 @dataclass(frozen=True)
+class SagBattery:
+    """V = v_full − sag_v_per_n·Σ thrust − drain_v_per_s·t (+ noise on the logged value)."""
+    v_full: float = 12.6
+    sag_v_per_n: float = 0.025         # V per N of total thrust: 0.3 V at a 12 N hover (internal resistance)
+    drain_v_per_s: float = 0.004       # V/s: 0.17 V over the 42 s flight (charge drawn)
+    noise_v: float = 0.005
+
+    def voltage(self, t_s: float, total_thrust_n: float) -> float:
+        return self.v_full - self.sag_v_per_n * total_thrust_n - self.drain_v_per_s * t_s
+
+
+@dataclass(frozen=True)
 class Vehicle:
     inertia_kg_m2: tuple = (0.021, 0.024, 0.040)
     damping_n_m_s_rad: tuple = (0.008, 0.009, 0.004)
@@ -31,15 +45,18 @@ class Vehicle:
     thrust_curve: tuple = (0.0, 0.35, 0.65)
     arm_m: float = 0.20
     yaw_moment_m: float = 0.02
+    battery: SagBattery | None = None
 
     def airframe(self, mass: bool = False, max_thrust: bool = True, tau: bool = False, command: str = "normalized",
-                 feedback: str = "commanded") -> Airframe:
+                 feedback: str = "commanded", voltage: bool = False) -> Airframe:
+        """``voltage``: the airframe gives the battery's full voltage as the thrust's (thrust_voltage_v)."""
         a = self.arm_m / math.sqrt(2.0)
         pos = ((a, a), (-a, -a), (a, -a), (-a, a))        # PX4 Quad-X order: FR, RL, FL, RR
         motor = MotorSpec(command=command, thrust_curve=self.thrust_curve,
                           pwm_min_us=1000.0 if command == "pwm" else None,
                           pwm_max_us=2000.0 if command == "pwm" else None,
-                          time_constant_s=self.time_constant_s if tau else None, actuator_feedback=feedback)
+                          time_constant_s=self.time_constant_s if tau else None, actuator_feedback=feedback,
+                          thrust_voltage_v=self.battery.v_full if voltage and self.battery is not None else None)
         return Airframe(rotor_positions_m=pos, rotor_yaw_sign=(1, 1, -1, -1), yaw_moment_per_thrust_m=self.yaw_moment_m,
                         motor=motor, max_thrust_per_motor_n=self.max_thrust_n if max_thrust else None,
                         mass_kg=self.mass_kg if mass else None, source="synthetic")
@@ -89,8 +106,8 @@ def simulate(seed: int, vehicle: Vehicle = Vehicle(), duration_s: float = 42.0, 
     BT = B * v.max_thrust_n
     inv_tau = 1.0 / v.time_constant_s
 
-    def deriv(w, x, u):
-        tau = BT @ (c0 + x * (c1 + c2 * x)) + dist - D * w
+    def deriv(w, x, u, supply):
+        tau = supply * (BT @ (c0 + x * (c1 + c2 * x))) + dist - D * w
         Iw = I * w
         tau[0] -= w[1] * Iw[2] - w[2] * Iw[1]
         tau[1] -= w[2] * Iw[0] - w[0] * Iw[2]
@@ -102,8 +119,15 @@ def simulate(seed: int, vehicle: Vehicle = Vehicle(), duration_s: float = 42.0, 
     x = np.full(4, float(command_for_thrust(np.array([f_hover]), v.thrust_curve)[0]))
     t = np.arange(n) * dt
     gyro, accel, cmd = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 4))
+    bat, volt = v.battery, np.zeros(n)
     for k in range(n):
         thrust_now = v.max_thrust_n * thrust_fraction(x, v.thrust_curve)
+        supply = 1.0
+        if bat is not None:
+            vk = bat.voltage(t[k], thrust_now.sum())
+            supply = (vk / bat.v_full) ** 2
+            thrust_now = thrust_now * supply
+            volt[k] = vk + bat.noise_v * rng.standard_normal()
         gyro[k] = w + gyro_bias + gyro_noise * rng.standard_normal(3)
         accel[k] = np.array([0.0, 0.0, -thrust_now.sum() / v.mass_kg]) + accel_bias + accel_noise * rng.standard_normal(3)
         ref = rate_reference(t[k], excite)
@@ -115,12 +139,13 @@ def simulate(seed: int, vehicle: Vehicle = Vehicle(), duration_s: float = 42.0, 
         cmd[k] = x if applied else u     # applied: the motor state at t_k (what our simulator reports)
         h = dt / substeps
         for _ in range(substeps):                             # RK4, command held
-            k1 = deriv(w, x, u)
-            k2 = deriv(w + 0.5 * h * k1[0], x + 0.5 * h * k1[1], u)
-            k3 = deriv(w + 0.5 * h * k2[0], x + 0.5 * h * k2[1], u)
-            k4 = deriv(w + h * k3[0], x + h * k3[1], u)
+            k1 = deriv(w, x, u, supply)
+            k2 = deriv(w + 0.5 * h * k1[0], x + 0.5 * h * k1[1], u, supply)
+            k3 = deriv(w + 0.5 * h * k2[0], x + 0.5 * h * k2[1], u, supply)
+            k4 = deriv(w + h * k3[0], x + h * k3[1], u, supply)
             w = w + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
             x = x + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
     ones = np.ones(n, dtype=bool)
     return FlightData(t_s=t, dt_s=dt, gyro_rad_s=gyro, accel_m_s2=accel, imu_ok=ones, outputs=cmd, outputs_ok=ones,
-                      height_m=np.full(n, 1.0), height_ok=ones, attitude_rad=None)
+                      height_m=np.full(n, 1.0), height_ok=ones, attitude_rad=None,
+                      voltage_v=volt if bat is not None else None, voltage_source="synthetic" if bat is not None else "")

@@ -18,6 +18,7 @@ from gcs_estimator.identification.resample import Series, resample, uniform_cloc
 
 IMU_MAX_GAP_PERIODS = 5.0       # an IMU gap longer than this many periods is a hole, not jitter
 GROUND_WINDOW_S = 1.0           # the height reference: median down-position over the log's first second
+LANDED_IN_AIR = 2               # MAV_LANDED_STATE_IN_AIR
 
 
 @dataclass
@@ -30,6 +31,7 @@ class LogTopics:
     outputs: Series | None = None           # values (n, m): motor outputs, log units
     output_kind: str = ""                   # "pwm" | "normalized" (what ``outputs`` holds)
     voltage: Series | None = None           # values (n, 1): battery voltage V
+    landed: Series | None = None            # values (n, 1): MAV_LANDED_STATE (held)
     voltage_source: str = ""                # e.g. "SYS_STATUS voltage_battery"
     source: str = ""                        # e.g. "ULog sensor_combined, actuator_motors, ..."
     missing: list[str] = field(default_factory=list)   # one line per needed message the log lacks
@@ -50,6 +52,7 @@ class FlightData:
     attitude_rad: np.ndarray | None    # (N, 3) roll, pitch, yaw (for the traces)
     voltage_v: np.ndarray | None = None   # (N,) battery voltage, V (filled beyond its span: its end values)
     voltage_source: str = ""
+    in_air: np.ndarray | None = None      # (N,) the vehicle's own landed state says IN_AIR (None: not logged)
 
     @property
     def n(self) -> int:
@@ -93,10 +96,16 @@ def flight_data(topics: LogTopics) -> FlightData | None:
             t0 = grid[height_ok][0]
             ref = np.median(z[height_ok & (grid <= t0 + GROUND_WINDOW_S), 0])
             height = -(z[:, 0] - ref)
+    in_air = None
+    defined = topics.landed.values[:, 0] > 0 if topics.landed is not None else None     # 0: UNDEFINED
+    if defined is not None and defined.any():
+        state, ok_l = resample(Series(topics.landed.t_s[defined], topics.landed.values[defined], hold=True), grid)
+        in_air = ok_l & (state[:, 0] == LANDED_IN_AIR)
     volt = resample(topics.voltage, grid)[0] if topics.voltage is not None and topics.voltage.t_s.size else None
     return FlightData(t_s=grid, dt_s=float(dt), gyro_rad_s=v[:, :3], accel_m_s2=v[:, 3:6], imu_ok=ok,
                       outputs=out, outputs_ok=out_ok, height_m=height, height_ok=height_ok, attitude_rad=att,
-                      voltage_v=volt[:, 0] if volt is not None else None, voltage_source=topics.voltage_source)
+                      voltage_v=volt[:, 0] if volt is not None else None, voltage_source=topics.voltage_source,
+                      in_air=in_air)
 
 
 def gyro_noise_std(gyro_rad_s: np.ndarray, mask: np.ndarray) -> np.ndarray:

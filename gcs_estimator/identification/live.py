@@ -49,7 +49,6 @@ LANDED_ON_GROUND, LANDED_IN_AIR = 1, 2        # MAV_LANDED_STATE
 OUTPUT_GAP_PERIODS = 5.0
 GROUND_WINDOW_S = 1.0
 TOPICS = {"imu": 6, "position": 1, "attitude": 3, "voltage": 1, "landed": 1, "armed": 1}   # outputs: the rotors
-VOLTAGE_KEEP_EVERY = 10        # grid samples per voltage sample kept for the battery's statistics
 
 
 @dataclass(frozen=True)
@@ -128,6 +127,8 @@ class LiveIdentifier:
     def add(self, topic: str, t_s: float, values) -> None:
         """One sample; samples of a topic must come in time order (older ones are dropped, counted)."""
         b = self.buf[topic]
+        if topic == "landed" and not values[0] > 0:
+            return                                  # MAV_LANDED_STATE_UNDEFINED says nothing
         if not t_s > b.last_t:
             self.out_of_order += 1
             return
@@ -152,7 +153,7 @@ class LiveIdentifier:
         self._noise_n = 0
         self._carry: np.ndarray | None = None     # last valid sample row (fill of invalid rows)
         self._fsum_hist: list[np.ndarray] = []
-        self._volt_hist: list[tuple[np.ndarray, np.ndarray]] = []    # (voltage, airborne), decimated
+        self.battery = bat.LiveBattery(af.motor.thrust_voltage_v, af.motor.actuator_feedback == "commanded")
         self.out_of_order = getattr(self, "out_of_order", 0)
 
     def _set_grid(self) -> bool:
@@ -181,7 +182,7 @@ class LiveIdentifier:
             return False
         if final:
             return True
-        for name in ("outputs", "position", "attitude"):
+        for name in ("outputs", "position", "attitude", "voltage"):
             b = self.buf[name]
             if b.n and b.last_t < t_end and imu_last - b.last_t < self.live.topic_late_s:
                 return False
@@ -307,25 +308,13 @@ class LiveIdentifier:
         self._keep_noise(imu[:, :3], good)
 
     def _supply(self, grid: np.ndarray, air: np.ndarray) -> np.ndarray | None:
-        """The battery's thrust factor on the chunk's grid (None: not corrected); keeps the voltage's statistics."""
+        """The battery's thrust factor on the chunk's grid (None: not corrected)."""
         if self.buf["voltage"].n == 0:
             return None
-        v = self._series("voltage", grid, False, math.inf)[0][:, 0]
-        n = grid.size - 1
-        self._volt_hist.append((v[:n:VOLTAGE_KEEP_EVERY].copy(), air[:n:VOLTAGE_KEEP_EVERY].copy()))
-        return bat.supply_scale(v, self.af.motor.thrust_voltage_v) if self._corrects() else None
-
-    def _corrects(self) -> bool:
-        return (self.af.motor.thrust_voltage_v is not None and self.af.motor.actuator_feedback == "commanded"
-                and self.buf["voltage"].n > 0)
+        return self.battery.chunk(self._series("voltage", grid, False, math.inf)[0][:, 0], air)
 
     def battery_stats(self) -> dict:
-        if self._volt_hist:
-            v = np.concatenate([h[0] for h in self._volt_hist])
-            air = np.concatenate([h[1] for h in self._volt_hist])
-        else:
-            v = air = None
-        return bat.stats(v, air, self.af.motor.thrust_voltage_v, self._corrects() and v is not None, self.voltage_source)
+        return self.battery.stats(self.voltage_source)
 
     voltage_source = ""
 

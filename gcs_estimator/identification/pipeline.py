@@ -47,9 +47,11 @@ class IdentifyOptions:
 
 def airborne_mask(data: FlightData, f_sum: np.ndarray, opts: IdentifyOptions) -> np.ndarray:
     """Height above the ground reference when the log has a position; else the thrust: Σ f at least
-    ``hover_fraction_airborne`` of its hover level (the median of the upper half of Σ f)."""
+    ``hover_fraction_airborne`` of its hover level (the median of the upper half of Σ f). When the log has the
+    vehicle's landed state, it must say IN_AIR too (as ``listen`` judges it: a take-off climb is left out)."""
     if data.height_m is not None:
-        return data.height_ok & (data.height_m > opts.airborne_height_m)
+        air = data.height_ok & (data.height_m > opts.airborne_height_m)
+        return air & data.in_air if data.in_air is not None else air
     hi = f_sum[f_sum >= 0.5 * np.nanpercentile(f_sum, 99)] if f_sum.size else f_sum
     return f_sum >= opts.hover_fraction_airborne * float(np.median(hi)) if hi.size else np.zeros(f_sum.size, bool)
 
@@ -202,12 +204,12 @@ def _lift_weights(rot, g_tr: BlockGrams, grid_s: np.ndarray, fit_tau: bool, af: 
 def _assemble(af, opts, rot, trans, diag, base, missing) -> R.IdentificationResult:
     ratios = R.inertia_ratio_estimates(rot, diag, opts, base)
     beta = R.beta_estimate(trans, diag.get("usable_s", 0.0), base, opts)
-    caveat = bat.scale_caveat(diag.get("battery"), opts.rel_2sigma_max)
-    t_shown, t_max, mass = R.scale_estimates(beta, af.mass_kg, af.max_thrust_per_motor_n, caveat[:3])
+    caveat = bat.scale_caveat(diag.get("battery"))
+    t_shown, t_max, mass = R.scale_estimates(beta, af.mass_kg, af.max_thrust_per_motor_n, caveat[:2])
     inertia = tuple(R._scaled(r, t_max, "kg·m²") for r in ratios)
     hover = R.Estimate(beta.value * R.G_M_S2 / af.n_rotors, beta.std * R.G_M_S2 / af.n_rotors, beta.valid,
                        "identified", beta.reason, "")
-    notes = [caveat[3]] if caveat[3] else []
+    notes = [caveat[2]] if caveat[2] else []
     if af.mass_kg is not None and af.max_thrust_per_motor_n is not None and beta.valid:
         m_id = beta.value * af.max_thrust_per_motor_n
         notes.append(f"mass and max thrust both given: the flight says m = {m_id:.3f} ± {beta.std * af.max_thrust_per_motor_n:.3f} kg "

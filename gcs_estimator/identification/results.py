@@ -77,17 +77,15 @@ def _scaled(ratio: Estimate, scale: Estimate, unit: str) -> Estimate:
 
 
 def scale_estimates(beta: Estimate, mass_given: float | None, tmax_given: float | None,
-                    caveat: tuple[float, str, str] = (0.0, "", "")) -> tuple[Estimate, Estimate, Estimate]:
+                    caveat: tuple[str, str] = ("", "")) -> tuple[Estimate, Estimate, Estimate]:
     """(max thrust per motor as reported, the max thrust that scales the other figures, mass) from
-    β = m/T_max and whichever absolute figure the airframe gives. ``caveat`` (battery.scale_caveat): the
-    relative std a given max thrust's scale gets (NaN: unknown), why the figures it scales are not valid,
-    why an identified max thrust is not valid."""
+    β = m/T_max and whichever absolute figure the airframe gives. ``caveat`` (battery.scale_caveat): why the
+    figures a given max thrust scales are not valid, why an identified max thrust is not valid."""
     unit_t, unit_m = "N", "kg"
-    rel, why_given, why_identified = caveat
+    why_given, why_identified = caveat
     if tmax_given is not None:
         shown = Estimate(tmax_given, 0.0, True, "given", "", unit_t)
-        std = tmax_given * rel if math.isfinite(rel) else 0.0
-        t = Estimate(tmax_given, std, not why_given, "given", why_given, unit_t)
+        t = Estimate(tmax_given, 0.0, not why_given, "given", why_given, unit_t)
     elif mass_given is not None and math.isfinite(beta.value) and beta.value > 0:
         v = mass_given / beta.value
         t = Estimate(v, v * beta.std / beta.value, beta.valid, "identified", beta.reason, unit_t)

@@ -6,9 +6,10 @@ The vehicle is the system id that sends the most IMU messages. Messages and unit
 - ATTITUDE (time_boot_ms; rad), LOCAL_POSITION_NED (time_boot_ms; z m, NED);
 - outputs: ACTUATOR_OUTPUT_STATUS actuator[0..] (time_usec; normalized) for command = "normalized",
   SERVO_OUTPUT_RAW servo1_raw.. (time_usec, uint32; µs; port 0 = outputs 1–8, port 1 = 9–16) for "pwm";
-- battery voltage: SYS_STATUS voltage_battery (mV) — else BATTERY_STATUS id 0, the sum of its cells (mV).
-  Neither carries a stamp: each sample takes the stamp of the last IMU message before it in the log (as
-  ``listen`` does live).
+- battery voltage: SYS_STATUS voltage_battery (mV) — else BATTERY_STATUS id 0, the sum of its cells (mV);
+- landed state: EXTENDED_SYS_STATE landed_state (airborne only while IN_AIR, as ``listen`` judges it).
+  None of these carries a stamp: each sample takes the stamp of the last IMU message before it in the log
+  (as ``listen`` does live).
 Time comes from those fields, never from the log's record stamps — except to put a topic stamped in UNIX
 time on the same clock as one stamped since boot (the median offset of the record stamps), which is noted.
 Counters that wrap (uint32 ms and µs) are unwrapped.
@@ -29,7 +30,8 @@ from gcs_estimator.logs.common import (EPOCH_US, MG_TO_M_S2, MRAD_TO_RAD, batter
 
 IMU_TYPES = ("HIGHRES_IMU", "SCALED_IMU", "RAW_IMU")
 VOLTAGE_TYPES = {"SYS_STATUS": sys_status_voltage_v, "BATTERY_STATUS": battery_status_voltage_v}
-WANTED = set(IMU_TYPES) | set(VOLTAGE_TYPES) | {"ATTITUDE", "LOCAL_POSITION_NED", "ACTUATOR_OUTPUT_STATUS",
+UNSTAMPED = set(VOLTAGE_TYPES) | {"EXTENDED_SYS_STATE"}
+WANTED = UNSTAMPED | set(IMU_TYPES) | {"ATTITUDE", "LOCAL_POSITION_NED", "ACTUATOR_OUTPUT_STATUS",
                                                 "SERVO_OUTPUT_RAW", "HEARTBEAT"}
 HIGHRES_ACCEL_GYRO = 0b111111
 OUTPUT_GAP_PERIODS = 5.0
@@ -51,7 +53,7 @@ def _collect(path: Path) -> dict[int, dict[str, list]]:
             sysid = m.get_srcSystem()
             if t in IMU_TYPES:
                 last_imu[sysid] = m.time_boot_ms * 1e-3 if t == "SCALED_IMU" else m.time_usec * 1e-6
-            if t in VOLTAGE_TYPES:
+            if t in UNSTAMPED:
                 if sysid in last_imu:
                     out[sysid][t].append((last_imu[sysid], m))
                 continue
@@ -174,6 +176,10 @@ def read_tlog(path: Path, command: str, n_outputs: int) -> LogTopics:
         out.notes.append("no LOCAL_POSITION_NED: airborne judged from the thrust")
     _outputs(msgs, out, clock, command, n_outputs)
     _voltage(msgs, out)
+    if msgs.get("EXTENDED_SYS_STATE"):
+        recs = msgs["EXTENDED_SYS_STATE"]
+        out.landed = Series(np.array([t for t, _ in recs]), np.array([[m.landed_state] for _, m in recs], dtype=float),
+                            hold=True)
     return out
 
 
