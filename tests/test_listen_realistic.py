@@ -8,8 +8,9 @@ issue 10's listen-mode floors and valid: Ixx, Iyy 3 %, Izz 5 %, the mass 1 % (ma
 thrust 2 % (mass given: ``identify`` over listen's own tlog), the motor time constant 15 % of the lag's
 first-order equivalent (τ_up + τ_down)/2 (bench/bench_listen.py explains it).
 
-Measured (seed 0, 4x real time, bench/bench_listen.py, 3 seeds there): px4_450 Ixx +0.4 %, Iyy +0.4 %,
-Izz +0.2 %, mass −0.6 %, max thrust +0.6 %, τ −4 %; ardupilot_250 +0.3, +0.4, +0.05, +0.01, −0.01, −2 %.
+Measured (bench/bench_listen.py, 3 seeds, 4x real time; docs/listen.md): px4_450 Ixx +0.28…+0.47 %, Iyy
++0.50…+0.65 %, Izz +0.21…+0.25 %, mass −0.60…0.00 %, max thrust 0.00…+0.60 %, τ −4.7…−5.0 %; ardupilot_250
++0.23…+0.44, +0.37…+0.49, +0.03…+0.08, −0.01…+0.58, −0.59…0.00, −2.0…−2.2 %.
 Before the battery voltage entered the thrust the px4_450 gave +6.3, +6.5, +6.1, +4.6 % — all flagged valid;
 the same tlog through the airframe without ``thrust_voltage_v`` must now say the scale is not known.
 """
