@@ -25,7 +25,12 @@ from sweeplab.table import TABLE_NAME, read_rows
 REPORT_DIR = "report"
 AXIS_PLOTS = (("noise_scale", "error_vs_noise.png", "sensor noise × the vehicle's"),
               ("lag_s", "error_vs_lag.png", "motor time constant (s)"),
-              ("excitation_scale", "error_vs_excitation.png", "excitation amplitude × the experiment's"))
+              ("excitation_scale", "error_vs_excitation.png", "excitation amplitude × the experiment's"),
+              ("thrust_expo", "error_vs_thrust_expo.png", "thrust-curve expo (MOT_THST_EXPO)"),
+              ("aero_scale", "error_vs_aero.png", "aerodynamic coefficients × the vehicle's"),
+              ("bias_walk_scale", "error_vs_bias_walk.png", "IMU bias random walk × the vehicle's"),
+              ("jitter_s", "error_vs_jitter.png", "timestamp jitter std (s)"))
+OPTIONAL_AXES = ("thrust_expo", "aero_scale", "bias_walk_scale", "jitter_s")
 COLUMNS = ("experiment", "estimator", "n", "failed", "err50 %", "err90 %", "t2%50 s", "t2%90 s", "never",
            "ref50 %", "ratio50", "valid %")
 
@@ -125,6 +130,8 @@ def draw_plots(rows: list[dict], rdir: Path) -> list[Path]:
         return written
     colors = {"paper": "tab:orange", "ours": "tab:blue"}
     for axis, name, label in AXIS_PLOTS:
+        if axis in OPTIONAL_AXES and not any(r.get(axis) is not None and math.isfinite(float(r[axis])) for r in rows):
+            continue                 # a realism axis the sweep did not vary: no empty plot
         fig, axs = plt.subplots(1, len(exps), figsize=(3.2 * len(exps), 3.0), squeeze=False)
         for ax, e in zip(axs[0], exps):
             for est, col in colors.items():

@@ -15,6 +15,12 @@ A run is a plain dict (JSON- and Parquet-friendly) of :data:`PARAM_DEFAULTS` key
     noise_scale       × every sensor-noise std of the vehicle file (biases unchanged)
     excitation_scale  × the experiment's excitation amplitude (eq. 22 C1, multi-sine peaks, altitude sine)
     duration_s        the flight's duration (s); None keeps the experiment's
+    thrust_expo       None, or the thrust curve's expo e: thrust/max = (1 − e)·x + e·x² (ArduPilot's
+                      MOT_THST_EXPO), with the vehicle's [actuators] model switched on
+    aero_scale        × every coefficient of the vehicle file's [aerodynamics] section (0: off); None
+                      keeps the file's section as it is
+    bias_walk_scale   × the vehicle file's [imu_drift] random walks (0: off); None keeps the file's
+    jitter_s          None, or the timestamp jitter std (s) of the vehicle's [clock] (0: off)
 
 What the ground station is told follows ``gcs-estimator experiment`` exactly (runtime/experiment.py
 ``prepare``): the service configuration of configs/service.toml with the vehicle file's *geometry*
@@ -43,7 +49,11 @@ DEFAULT_SERVICE = CONFIGS_DIR / "service.toml"
 
 PARAM_DEFAULTS: dict = {"experiment": None, "vehicle": "vehicle.toml", "estimator": "ours",
                         "mode": "active", "seed": 0, "mass_scale": 1.0, "inertia_scale": 1.0, "lag_s": None,
-                        "noise_scale": 1.0, "excitation_scale": 1.0, "duration_s": None}
+                        "noise_scale": 1.0, "excitation_scale": 1.0, "duration_s": None,
+                        "thrust_expo": None, "aero_scale": None, "bias_walk_scale": None, "jitter_s": None}
+AERO_SCALED = ("body_drag_n_s2_m2", "rotor_drag_n_s_m", "inflow_n_s_m", "flapping_rad_s_m",
+               "flapping_hub_stiffness_n_m_rad")
+WALK_KEYS = ("gyro_bias_walk_rad_s_sqrt_s", "accel_bias_walk_m_s2_sqrt_s")
 
 
 @dataclass(frozen=True)
@@ -115,7 +125,36 @@ def drawn_vehicle_doc(base: dict, p: dict, rig_mode: str) -> dict:
         s[k] = float(s.get(k, getattr(vcfg.SensorConfig, k))) * p["noise_scale"]
     doc.setdefault("sim", {})["seed"] = int(p["seed"])
     doc["rig"] = {**doc.get("rig", {}), "mode": rig_mode}
+    _draw_realism(doc, p)
     return doc
+
+
+def _scaled(x, k: float):
+    return [float(v) * k for v in x] if isinstance(x, list) else float(x) * k
+
+
+def _section(doc: dict, name: str, axis: str) -> dict:
+    if not isinstance(doc.get(name), dict):
+        raise ConfigError(f"{axis}: the vehicle file has no [{name}] section to scale")
+    return doc[name]
+
+
+def _draw_realism(doc: dict, p: dict) -> None:
+    """The realism axes (sim_vehicle/realism.py sections), applied to the vehicle document in place."""
+    if p["thrust_expo"] is not None:
+        e = float(p["thrust_expo"])
+        doc["actuators"] = {**doc.get("actuators", {}), "enabled": True, "thrust_curve": [0.0, 1.0 - e, e]}
+    if p["aero_scale"] is not None:
+        a, k = _section(doc, "aerodynamics", "aero_scale"), float(p["aero_scale"])
+        a.update({key: _scaled(a[key], k) for key in AERO_SCALED if key in a})
+        a["enabled"] = bool(a.get("enabled", True)) and k > 0.0
+    if p["bias_walk_scale"] is not None:
+        w, k = _section(doc, "imu_drift", "bias_walk_scale"), float(p["bias_walk_scale"])
+        w.update({key: _scaled(w[key], k) for key in WALK_KEYS if key in w})
+        w["enabled"] = bool(w.get("enabled", True)) and k > 0.0
+    if p["jitter_s"] is not None:
+        j = float(p["jitter_s"])
+        doc["clock"] = {**doc.get("clock", {}), "enabled": j > 0.0, "timestamp_jitter_s": j}
 
 
 def truth_of(vehicle: vcfg.VehicleConfig, scenario: Scenario) -> dict:
@@ -165,5 +204,7 @@ def build_setup(run: dict, service_config: str | Path | None = None) -> FlightSe
 
 
 def _draw_label(p: dict) -> str:
-    keys = ("mass_scale", "inertia_scale", "lag_s", "noise_scale")
-    return ", ".join(f"{k}={p[k]:g}" for k in keys if p[k] is not None and not (k != "lag_s" and p[k] == 1.0)) or "as is"
+    keys = ("mass_scale", "inertia_scale", "lag_s", "noise_scale", "thrust_expo", "aero_scale", "bias_walk_scale",
+            "jitter_s")
+    kept = ("lag_s", "thrust_expo", "aero_scale", "bias_walk_scale", "jitter_s")    # None = as the file has it
+    return ", ".join(f"{k}={p[k]:g}" for k in keys if p[k] is not None and not (k not in kept and p[k] == 1.0)) or "as is"

@@ -20,7 +20,11 @@
 
 Axes (in [grid] or [random], not both): mass_scale (0, 10], inertia_scale (0, 10], lag_s [0, 1] (motor
 time constant, s), noise_scale [0, 100] (× every sensor-noise std), excitation_scale (0, 10] (× the
-excitation amplitude). Unset axes keep the vehicle's / experiment's own values.
+excitation amplitude); the realism axes (the vehicle file's sections, docs/vehicle-realism.md):
+thrust_expo [0, 1] (thrust/max = (1 − e)·x + e·x², actuator model on), aero_scale [0, 10] (× every
+[aerodynamics] coefficient; 0 = off), bias_walk_scale [0, 100] (× the [imu_drift] walks; 0 = off),
+jitter_s [0, 0.01] (the [clock] timestamp jitter std; 0 = off). Unset axes keep the vehicle's /
+experiment's own values.
 
 Runs = experiments × vehicles × estimators × modes × grid × draws × seeds, each with a ``run_id``: a hash
 of its parameters (so a re-run, or a re-ordered spec, finds the same ids in the result table).
@@ -41,7 +45,9 @@ from gcs_estimator.config.service import ConfigError, read_toml
 from sweeplab.setup import ESTIMATORS, MODES, build_setup
 
 AXES = {"mass_scale": (0.0, 10.0, False), "inertia_scale": (0.0, 10.0, False), "lag_s": (0.0, 1.0, True),
-        "noise_scale": (0.0, 100.0, True), "excitation_scale": (0.0, 10.0, False)}
+        "noise_scale": (0.0, 100.0, True), "excitation_scale": (0.0, 10.0, False),
+        "thrust_expo": (0.0, 1.0, True), "aero_scale": (0.0, 10.0, True), "bias_walk_scale": (0.0, 100.0, True),
+        "jitter_s": (0.0, 0.01, True)}
 SWEEP_KEYS = ("name", "experiments", "vehicles", "estimators", "modes", "seeds", "duration_s", "max_wall_s")
 DEFAULT_MAX_WALL_S = 1800.0
 DISTRIBUTIONS = ("uniform", "loguniform", "choice")

@@ -19,7 +19,8 @@ from sweeplab.reference import BatchReference
 from sweeplab.setup import build_setup, full_params
 
 PARAM_COLUMNS = ("run_id", "experiment", "vehicle", "estimator", "mode", "seed", "mass_scale", "inertia_scale",
-                 "lag_s", "noise_scale", "excitation_scale", "duration_s")
+                 "lag_s", "noise_scale", "excitation_scale", "duration_s", "thrust_expo", "aero_scale",
+                 "bias_walk_scale", "jitter_s")
 
 
 def param_columns(run: dict) -> dict:
