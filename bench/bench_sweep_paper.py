@@ -43,6 +43,8 @@ def main() -> int:
             if (args.seeds is None or r["seed"] < args.seeds)
             and (args.experiments is None or r["experiment"] in args.experiments)
             and (args.vehicles is None or Path(r["vehicle"]).stem in args.vehicles)]
+    # seed-major: an interrupted run leaves every experiment with the same seeds done (the table stays balanced)
+    runs.sort(key=lambda r: r["seed"])
     spec = dataclasses.replace(spec, runs=tuple(runs))
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_implementation()} "
           f"{platform.python_version()}; {len(runs)} flights of {args.spec} "

@@ -31,6 +31,7 @@ from sweeplab.tasks import fly_run, param_columns
 
 PROGRESS_EVERY_S = 10.0
 META_NAME = "sweep.json"
+WAKE_S = 0.5                  # the result loop wakes this often to see a stop request
 
 
 @dataclass
@@ -139,9 +140,10 @@ def run_sweep(spec: Spec, out_dir, *, workers: int | None = None, scheduler: str
     interrupted = False
     client, cluster = connect(workers, scheduler)
     futures = []
-    old_term = _term_as_interrupt()
+    stop = threading.Event()
+    old_handlers = _signals_to_stop(stop)
     try:
-        from dask.distributed import as_completed
+        from dask.distributed import wait
 
         by_key = {}
         for run in todo:
@@ -150,20 +152,26 @@ def run_sweep(spec: Spec, out_dir, *, workers: int | None = None, scheduler: str
             by_key[f.key] = run
             futures.append(f)
         bar.show(force=True)
-        for fut in as_completed(futures):
-            run = by_key[fut.key]
-            if fut.status == "finished":
-                row = fut.result()
-            else:
-                row = failed_row(run, _exception(fut))
-            table.add(row)
-            bar.update(row["status"] == "ok")
-            fut.release()
+        pending = set(futures)
+        while pending:
+            if stop.is_set():          # the signal's KeyboardInterrupt may have been swallowed inside Dask
+                raise KeyboardInterrupt
+            try:
+                done = wait(list(pending), timeout=WAKE_S, return_when="FIRST_COMPLETED").done
+            except TimeoutError:
+                continue
+            for fut in done:
+                pending.discard(fut)
+                run = by_key[fut.key]
+                row = fut.result() if fut.status == "finished" else failed_row(run, _exception(fut))
+                table.add(row)
+                bar.update(row["status"] == "ok")
+                fut.release()
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        if old_term is not None:
-            signal.signal(signal.SIGTERM, old_term)
+        for sig, old in old_handlers.items():
+            signal.signal(sig, old)
         table.write()
         bar.show(force=True)
         bar.close()
@@ -172,16 +180,18 @@ def run_sweep(spec: Spec, out_dir, *, workers: int | None = None, scheduler: str
                         table.path)
 
 
-def _term_as_interrupt():
-    """SIGTERM → KeyboardInterrupt while sweeping (main thread only): a `kill` ends a sweep like Ctrl-C.
-    Returns the previous handler (None when not installed)."""
+def _signals_to_stop(stop: threading.Event) -> dict:
+    """SIGINT and SIGTERM → ``stop`` set, then KeyboardInterrupt (main thread only): a `kill` ends a sweep like
+    Ctrl-C, and the loop also checks ``stop`` every WAKE_S, in case the interrupt was raised, and swallowed,
+    inside Dask's own code. Returns the previous handlers (empty when not installed)."""
     if threading.current_thread() is not threading.main_thread():
-        return None
+        return {}
 
     def handler(_signum, _frame):
+        stop.set()
         raise KeyboardInterrupt
 
-    return signal.signal(signal.SIGTERM, handler)
+    return {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
 
 
 def _exception(fut) -> BaseException | None:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import socket
 import time
@@ -172,10 +173,14 @@ def test_vehicle_that_stops_answering_gives_link_lost(tmp_path):
     assert code == -signal.SIGKILL
     assert summary.status == "link_lost", summary.reason
     lost_timeout = 1.5   # configs/service.toml [link] link_lost_timeout_s
-    assert t_end - killed["t"] < lost_timeout + 4.0     # + one disarm attempt (0.5 s) + finalize/plots
     e = estimates(out)
     assert e["status"] == "link_lost"
     assert "no message from the vehicle" in e["reason"]
+    # the loop noticed the silence within half a second of the timeout, on its own clock; the whole stop
+    # (+ one disarm attempt, outputs and plots, slow on a loaded machine) came long before the flight's end
+    silent = float(re.search(r"no message from the vehicle for ([0-9.]+) s", e["reason"]).group(1))
+    assert lost_timeout < silent < lost_timeout + 0.5, e["reason"]
+    assert t_end - killed["t"] < 30.0
     assert math.isfinite(e["mass_kg"])
     assert "link_lost" in (out / "run.log").read_text()
 
