@@ -29,7 +29,7 @@ from pymavlink.dialects.v20 import common as m2  # noqa: E402
 
 from gcs_estimator.runtime.experiment import run_experiment  # noqa: E402
 from simlab.flights import short_experiment  # noqa: E402
-from sim_vehicle.link.signing import Signing, key_from_passphrase  # noqa: E402
+from mavsign.signing import Signing, key_from_passphrase  # noqa: E402
 from sim_vehicle.link.telemetry import TelemetryEncoder  # noqa: E402
 
 KEY = key_from_passphrase("bench")

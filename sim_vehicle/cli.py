@@ -197,7 +197,7 @@ def _signing(key_file: str | None):
     cannot give a key (pymavlink's dialect is imported only then)."""
     if key_file is None:
         return None
-    from sim_vehicle.link.signing import Signing, SigningKeyError, read_key_file
+    from mavsign.signing import Signing, SigningKeyError, read_key_file
     try:
         return Signing(read_key_file(key_file))
     except SigningKeyError as e:

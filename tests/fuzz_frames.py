@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as m2
 
-from sim_vehicle.link.signing import IFLAG_SIGNED, SIGNATURE_BLOCK_LEN, Signing, key_from_passphrase
+from mavsign.signing import IFLAG_SIGNED, SIGNATURE_BLOCK_LEN, Signing, key_from_passphrase
 
 KEY = key_from_passphrase("fuzz passphrase")
 OTHER_KEY = key_from_passphrase("not the key")

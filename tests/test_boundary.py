@@ -59,6 +59,23 @@ def test_the_schema_kit_is_neutral():
     assert r.stdout.strip() == "", f"confschema imported {r.stdout.strip()}"
 
 
+SIGNING_PROBE = """
+import sys
+import mavsign, mavsign.signing
+a = sorted(m for m in sys.modules if m.split(".")[0] in ("sim_vehicle", "gcs_estimator", "simlab", "confschema"))
+print(",".join(a))
+"""
+
+
+def test_the_signing_package_is_neutral():
+    """GIVEN a fresh interpreter WHEN mavsign (MAVLink 2 signing, imported by both programs) is imported
+    THEN neither product package (nor the lab) is loaded: the one signing module sits between them."""
+    r = subprocess.run([sys.executable, "-c", SIGNING_PROBE], capture_output=True, text=True, timeout=60,
+                       cwd=REPO_ROOT)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "", f"mavsign imported {r.stdout.strip()}"
+
+
 CONFIG_PROBE = """
 import sys
 import gcs_estimator.config.load, gcs_estimator.config.vehicle_file

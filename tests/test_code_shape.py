@@ -12,7 +12,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("gcs_estimator", "sim_vehicle", "simlab", "confschema", "sweeplab")
+PACKAGES = ("gcs_estimator", "sim_vehicle", "simlab", "confschema", "sweeplab", "mavsign")
 MAX_MODULE_LINES = 400
 MAX_FUNCTION_LINES = 60
 MAX_PARAMS = 8

@@ -34,11 +34,10 @@ from fuzz_frames import (BATCHES, KEY, VEHICLE_KINDS, VEHICLE_SRCS, VEHICLE_TIME
 from gcs_estimator.config.service import LinkConfig
 from gcs_estimator.link import telemetry as tm
 from gcs_estimator.link.mavlink import GcsLink
-from gcs_estimator.link.signing import Signing as GcsSigning
 from simlab.processes import REPO_ROOT, free_udp_port, start_sim_vehicle, stop_process
 from sim_vehicle.config import load_vehicle_config
+from mavsign.signing import Signing
 from sim_vehicle.link.mavlink import LinkCounters, VehicleLink
-from sim_vehicle.link.signing import Signing
 from sim_vehicle.scenario import Scenario
 from sim_vehicle.world import World
 
@@ -206,7 +205,7 @@ def test_service_receive_path_survives_hostile_frames(signed):
     @FUZZ
     @given(BATCHES)
     def run(batch):
-        link = GcsLink(LINK_CFG, signing=GcsSigning(KEY) if signed else None)
+        link = GcsLink(LINK_CFG, signing=Signing(KEY) if signed else None)
         rng = random.Random(batch.seed)
         try:
             _service_datagrams(link, sink.getsockname(), Sender(), service_recipes(rng, batch, DATAGRAMS), rng, stats)

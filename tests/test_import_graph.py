@@ -15,7 +15,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("gcs_estimator", "sim_vehicle", "simlab", "confschema", "sweeplab")
+PACKAGES = ("gcs_estimator", "sim_vehicle", "simlab", "confschema", "sweeplab", "mavsign")
 
 # TEMPORARY — each entry is removed by the branch named beside it (issue 8); the lead empties this at merge.
 ALLOWED_CYCLES: dict[frozenset[str], str] = {}

@@ -1,4 +1,4 @@
-"""MAVLink 2 signing, the pure part (sim_vehicle/link/signing.py = gcs_estimator/link/signing.py).
+"""MAVLink 2 signing, the pure part (mavsign/signing.py, the one module both sides import).
 
 Checked against pymavlink's own signing (MAVLink_message.sign_packet / MAVLink.check_signature) and
 MAVProxy's key derivation, and against the spec's rules: 10 µs ticks since 2015-01-01, one timestamp per
@@ -15,9 +15,7 @@ import pytest
 os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as m2  # noqa: E402
 
-from simlab.processes import REPO_ROOT  # noqa: E402
-from sim_vehicle.link import signing as sg  # noqa: E402
-from gcs_estimator.link import signing as gcs_sg  # noqa: E402
+from mavsign import signing as sg  # noqa: E402
 
 T0 = 1.75e9                      # a wall clock (Unix s) in 2025
 KEY = sg.key_from_passphrase("correct horse battery staple")
@@ -56,12 +54,6 @@ def _frames(mav: m2.MAVLink) -> list[bytes]:
         out.append(m.pack(mav))
         mav.seq = (mav.seq + 1) & 0xFF
     return out
-
-
-def test_the_two_copies_are_the_same_file():
-    a = (REPO_ROOT / "sim_vehicle" / "link" / "signing.py").read_bytes()
-    b = (REPO_ROOT / "gcs_estimator" / "link" / "signing.py").read_bytes()
-    assert a == b, "sim_vehicle/link/signing.py and gcs_estimator/link/signing.py differ: copy one onto the other"
 
 
 def test_key_is_mavproxys_signing_setup_key():
@@ -247,4 +239,3 @@ def test_sign_refuses_what_is_not_one_unsigned_frame():
 def test_the_key_is_not_in_repr():
     s = sg.Signing(KEY)
     assert KEY.hex() not in repr(s) and repr(KEY) not in repr(s)
-    assert gcs_sg.Signing is not sg.Signing                           # two packages, two copies

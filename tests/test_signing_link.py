@@ -21,11 +21,10 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as m2  # noqa: E402
 
 from gcs_estimator.link.mavlink import SIGNING_MISMATCH  # noqa: E402
-from gcs_estimator.link.signing import Signing as GcsSigning  # noqa: E402
 from gcs_estimator.runtime.experiment import prepare, read_truth  # noqa: E402
+from mavsign.signing import BAD_SIGNATURE, UNSIGNED, Signing, key_from_passphrase  # noqa: E402
 from gcs_estimator.runtime.service import Service  # noqa: E402
 from simlab.processes import REPO_ROOT, free_udp_port, read_text, start_sim_vehicle, stop_process  # noqa: E402
-from sim_vehicle.link.signing import BAD_SIGNATURE, UNSIGNED, Signing, key_from_passphrase  # noqa: E402
 from simlab.flights import short_experiment  # noqa: E402
 
 CONFIG = REPO_ROOT / "configs" / "vehicle.toml"
@@ -186,7 +185,7 @@ def _refused(tmp_path: Path, vehicle_key: Path | None, service_key: bytes | None
     out = tmp_path / "out"
     exp, svc, veh_path, _ = prepare(short_experiment(tmp_path, "pitch_inertia"), CONFIG, None, None, None, out)
     service = Service(exp, svc, out, progress=None, connect_timeout_s=20.0,
-                      signing=None if service_key is None else GcsSigning(service_key))
+                      signing=None if service_key is None else Signing(service_key))
     extra = () if vehicle_key is None else ("--signing-key", str(vehicle_key))
     sim = start_sim_vehicle(veh_path, port=service.local_address[1], lockstep=True, log_dir=out / "vehicle",
                             extra_args=extra)

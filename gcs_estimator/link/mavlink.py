@@ -65,7 +65,7 @@ from gcs_estimator.link.codec import (  # noqa: F401 — FastDecoder, FastFramer
     FastFramer,
 )
 from gcs_estimator.link.telemetry import ACCEPTED, NOT_A_STEP, REJECTED, TelemetryAssembler
-from gcs_estimator.link.signing import BAD_SIGNATURE, IFLAG_SIGNED, UNSIGNED, Signing
+from mavsign.signing import BAD_SIGNATURE, IFLAG_SIGNED, UNSIGNED, Signing
 from gcs_estimator.link.tlog import TlogWriter
 
 GCS_SYSTEM_ID = 255

@@ -72,7 +72,7 @@ def signing_from_file(key_file):
     """link.signing.Signing for ``--signing-key FILE``, None without; ConfigError naming the file."""
     if key_file is None:
         return None
-    from gcs_estimator.link.signing import Signing, SigningKeyError, read_key_file
+    from mavsign.signing import Signing, SigningKeyError, read_key_file
     try:
         return Signing(read_key_file(key_file))
     except SigningKeyError as exc:

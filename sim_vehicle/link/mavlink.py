@@ -20,7 +20,7 @@ docs/contract.md. Protocol summary (docs/vehicle.md has the long form):
   no valid command for command_timeout_s (counted from the last command or from arming) ->
   zero thrust + STATUSTEXT "failsafe: no command for X s" until the next valid command.
 
-* Signed (``--signing-key FILE``, signing.py): every datagram sent is signed; a received frame is used
+* Signed (``--signing-key FILE``, mavsign/signing.py): every datagram sent is signed; a received frame is used
   only when signed with our key and newer than the last one of its stream, otherwise it is dropped
   before it is parsed and counted (``unsigned``, ``bad_signature``, ``replayed``). SETUP_SIGNING is
   never obeyed (the spec allows it only over a secure channel, which UDP is not).
@@ -41,7 +41,7 @@ from typing import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sim_vehicle.link.signing import TRUNCATED, Signing
+from mavsign.signing import TRUNCATED, Signing
 from sim_vehicle.link.telemetry import VEHICLE_COMPONENT_ID, VEHICLE_SYSTEM_ID, TelemetryEncoder, _mcrf4xx
 from sim_vehicle.truth import TruthWriter
 from sim_vehicle.link.udp import UdpEndpoint

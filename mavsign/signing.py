@@ -1,7 +1,7 @@
 """MAVLink 2 message signing, pure code: no socket, the clock injected.
 
-(sim_vehicle/link/signing.py and gcs_estimator/link/signing.py are the same file: the two packages
-share nothing but the wire contract. tests/test_signing.py keeps them identical.)
+The one implementation both sides use: sim_vehicle's links (link/mavlink.py, link/autopilot_link.py, their
+UdpEndpoint) and gcs_estimator's (link/mavlink.py GcsLink, link/listener.py) import it from here.
 
 Key: the SHA-256 of a passphrase's UTF-8 bytes, as MAVProxy's ``signing setup PASSPHRASE`` derives it;
 ``--signing-key FILE`` names a file holding that passphrase on one line (:func:`read_key_file`).
@@ -127,6 +127,13 @@ def frame_length(data, i: int = 0) -> int:
     return 0
 
 
+def frame_source(frame) -> tuple[int, int, int]:
+    """(system id, component id, message id) from a whole frame's header (MAVLink 2 or 1)."""
+    if frame[0] == 0xFD:
+        return frame[5], frame[6], frame[7] | (frame[8] << 8) | (frame[9] << 16)
+    return frame[3], frame[4], frame[5]
+
+
 def _crc_ok_v2(frame, mlen: int, extra: bytes) -> bool:
     end = 10 + mlen
     return _mcrf4xx(bytes(frame[1:end]) + extra, 0xFFFF) == frame[end] | (frame[end + 1] << 8)
@@ -208,13 +215,15 @@ class Signing:
             self.timestamp = t
         return OK
 
-    def verify_datagram(self, data) -> tuple[bytes, tuple]:
+    def verify_datagram(self, data, *, sources: bool = False) -> tuple[bytes, tuple]:
         """Split a datagram into frames the way pymavlink frames them; keep the frames this key signed,
         in order, unsigned again (flag cleared, CRC redone, block dropped: what an unsigned link would
         have carried), and say why each other one was dropped.
 
         Returns (kept frames joined, rejections): rejections is a tuple of (reason, system id or -1),
-        one per dropped frame, junk run or cut tail; () when every frame was accepted."""
+        one per dropped frame, junk run or cut tail; () when every frame was accepted. With ``sources``
+        each rejection is (reason, system id, component id, message id), -1 for what a junk run or a cut
+        tail cannot tell (so a link can tell a vehicle's telemetry from a ground station's traffic)."""
         out = []
         rejects = None
         i, n = 0, len(data)
@@ -224,18 +233,20 @@ class Signing:
                 j = i + 1
                 while j < n and data[j] != 0xFD and data[j] != 0xFE:
                     j += 1
-                rejects = (rejects or []) + [(BAD_DATA, -1)]
+                rejects = (rejects or []) + [(BAD_DATA, -1, -1, -1) if sources else (BAD_DATA, -1)]
                 i = j
                 continue
             end = i + frame_length(data, i)
             if end <= i or end > n:
-                rejects = (rejects or []) + [(TRUNCATED, -1)]
+                rejects = (rejects or []) + [(TRUNCATED, -1, -1, -1) if sources else (TRUNCATED, -1)]
                 break
             frame = data[i:end]
             i = end
             reason, kept = self._frame(frame)
             if kept is not None:
                 out.append(kept)
+            elif sources:
+                rejects = (rejects or []) + [(reason, *frame_source(frame))]
             else:
                 rejects = (rejects or []) + [(reason, frame[5] if frame[0] == 0xFD else frame[3])]
         kept = out[0] if len(out) == 1 else b"".join(out)
