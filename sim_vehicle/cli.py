@@ -145,9 +145,6 @@ def _autopilot_args_error(cfg: VehicleConfig, args: argparse.Namespace) -> str |
         return None
     if args.sysid is not None and not 1 <= args.sysid <= 254:
         return f"--sysid {args.sysid}: expected a MAVLink system id in 1..254"
-    if args.signing_key is not None:    # not yet: the personalities' link does not sign (docs/autopilot.md)
-        return (f"--signing-key: not supported with [autopilot].kind = \"{cfg.autopilot.kind}\" yet "
-                "(only the contract's link, kind \"none\", signs)")
     if args.lockstep:
         return (f"--lockstep: [autopilot].kind = \"{cfg.autopilot.kind}\" flies itself and waits for "
                 "no command; use --speedup N (0 = as fast as it can)")
@@ -168,6 +165,8 @@ def _make_link(cfg: VehicleConfig, world, endpoint, truth, log, args: argparse.N
                          speedup=1.0 if args.speedup is None else args.speedup)
     if args.sysid is not None:
         link.set_system_id(args.sysid)
+    if signing is not None:
+        link.set_signing(signing)
     return link
 
 

@@ -65,6 +65,9 @@ class _Endpoint:
         if self.sign is not None:
             self.sign(data)
 
+    def authentic(self) -> None:        # a signed link heard an authentic datagram (a udpin peer to learn)
+        pass
+
 
 class _Truth:
     def row(self, *_a) -> None:

@@ -16,7 +16,14 @@ Accepted: HEARTBEAT (the ground station's, for the link-loss failsafe: PX4 any M
 ArduPilot only system SYSID_MYGCS), COMMAND_LONG / COMMAND_INT (autopilot_commands.py),
 SET_MODE, PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET (REAL32 values),
 SET_ATTITUDE_TARGET, MANUAL_CONTROL, REQUEST_DATA_STREAM (ardupilot: its SRx stream groups),
-TIMESYNC. Addressing as the contract: target system 0, or 1 with component 0 or 1.
+TIMESYNC (setpoints and stream groups: autopilot_setpoints.py). Addressing as the contract: target
+system 0, or 1 with component 0 or 1.
+
+Signed (``set_signing``, ``sim-vehicle --signing-key FILE``; link_signing.py): every datagram sent is
+signed; a received frame is used only when signed with the key and newer than the last of its stream,
+otherwise it is dropped before it is parsed and counted (``unsigned``, ``bad_signature``, ``replayed``,
+all in SYS_STATUS.errors_comm); a ``udpin`` endpoint learns its peer only from authentic datagrams.
+SETUP_SIGNING is never obeyed (counted ``other_messages``): the key comes from the command line only.
 """
 
 from __future__ import annotations
@@ -36,9 +43,12 @@ from sim_vehicle.autopilot.config import AutopilotConfig
 from sim_vehicle.autopilot.flight import Autopilot, Estimate, Result
 from sim_vehicle.autopilot.params import ParamStore
 from sim_vehicle.autopilot.registry import personality
+from mavsign.signing import Signing
 from sim_vehicle.link import autopilot_commands as commands
 from sim_vehicle.link import autopilot_params as params
-from sim_vehicle.link.autopilot_streams import MSG_IDS, AutopilotTelemetry, StreamScheduler, is_finite
+from sim_vehicle.link import autopilot_setpoints as setpoints
+from sim_vehicle.link import link_signing
+from sim_vehicle.link.autopilot_streams import AutopilotTelemetry, StreamScheduler
 from sim_vehicle.link.telemetry import VEHICLE_COMPONENT_ID, VEHICLE_SYSTEM_ID
 from sim_vehicle.link.udp import UdpEndpoint
 from sim_vehicle.world import World
@@ -51,15 +61,6 @@ _LATENESS_WINDOW = 1 << 16
 _SEVERITY = {"emergency": M.MAV_SEVERITY_EMERGENCY, "critical": M.MAV_SEVERITY_CRITICAL,
              "warning": M.MAV_SEVERITY_WARNING, "notice": M.MAV_SEVERITY_NOTICE,
              "info": M.MAV_SEVERITY_INFO}
-# ArduCopter's REQUEST_DATA_STREAM groups (GCS_Mavlink.cpp STREAM_* lists), the messages we have
-_AP_STREAMS = {
-    M.MAV_DATA_STREAM_RAW_SENSORS: ("RAW_IMU",),
-    M.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "EXTENDED_SYS_STATE"),
-    M.MAV_DATA_STREAM_RC_CHANNELS: ("SERVO_OUTPUT_RAW",),
-    M.MAV_DATA_STREAM_POSITION: ("LOCAL_POSITION_NED",),
-    M.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE",),
-    M.MAV_DATA_STREAM_EXTRA3: ("BATTERY_STATUS", "ESC_TELEMETRY_1_TO_4"),
-}
 
 
 class AutopilotCounters:
@@ -68,7 +69,7 @@ class AutopilotCounters:
                  "commands_unsupported", "param_values_sent", "param_sets_accepted",
                  "param_sets_refused", "attitude_targets_accepted", "attitude_targets_rejected",
                  "manual_controls", "other_messages", "tx_datagrams", "realtime_overruns",
-                 "failsafes")
+                 "failsafes", "unsigned", "bad_signature", "replayed")   # the last three: signed links only
 
     def __init__(self) -> None:
         for k in self.__slots__:
@@ -80,7 +81,7 @@ class AutopilotCounters:
     @property
     def rejected(self) -> int:
         return (self.bad_data + self.truncated + self.misaddressed + self.attitude_targets_rejected
-                + self.param_sets_refused)
+                + self.param_sets_refused + self.unsigned + self.bad_signature + self.replayed)
 
     def line(self) -> str:
         return " ".join(f"{k}={v}" for k, v in self.as_dict().items())
@@ -113,6 +114,7 @@ class AutopilotLink:
         self.speedup = float(speedup)
         self.clock = clock
         self.system_id = VEHICLE_SYSTEM_ID   # MAVLink system id: set_system_id (sim-vehicle --sysid)
+        self.signing: Signing | None = None   # MAVLink 2 signing: set_signing (sim-vehicle --signing-key)
         self.mav = M.MAVLink(file=None, srcSystem=self.system_id, srcComponent=VEHICLE_COMPONENT_ID)
         self.rx = M.MAVLink(file=None, srcSystem=self.system_id, srcComponent=VEHICLE_COMPONENT_ID)
         self.rx.robust_parsing = True
@@ -138,6 +140,11 @@ class AutopilotLink:
     def set_system_id(self, system_id: int) -> None:
         """The vehicle's MAVLink system id (sim-vehicle --sysid): several vehicles on one ground station."""
         self.system_id = self.mav.srcSystem = self.rx.srcSystem = int(system_id)
+
+    def set_signing(self, signing: Signing) -> None:
+        """Sign every datagram sent; use only frames signed with the key (link_signing.py)."""
+        self.signing = signing
+        link_signing.attach(signing, self.ep)
 
     def request_stop(self, reason: str) -> None:
         self.stop_reason = reason
@@ -297,6 +304,10 @@ class AutopilotLink:
     def _handle_datagram(self, data) -> None:
         c = self.counters
         c.rx_datagrams += 1
+        if self.signing is not None:   # only the frames our key signed go on, unsigned again
+            data = link_signing.verified(self.signing, self.ep, data, c)
+            if not data:
+                return
         rx = self.rx
         msgs = rx.parse_buffer(data)
         if rx.buf_len() != 0:       # a datagram ends mid-frame: drop the tail
@@ -322,7 +333,7 @@ class AutopilotLink:
                 self.send_now(self.tel.pack(self.mav.timesync_encode(
                     self.world.time_usec * 1000, m.ts1)))
         elif mid == M.MAVLINK_MSG_ID_MANUAL_CONTROL:
-            self._on_manual_control(m)
+            setpoints.on_manual_control(self, m)
         elif hasattr(m, "target_system") and not _to_us(
                 m.target_system, getattr(m, "target_component", 0), self.system_id):
             c.misaddressed += 1
@@ -337,9 +348,9 @@ class AutopilotLink:
         elif mid == M.MAVLINK_MSG_ID_PARAM_SET:
             params.on_param_set(self, m)
         elif mid == M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET:
-            self._on_attitude_target(m)
+            setpoints.on_attitude_target(self, m)
         elif mid == M.MAVLINK_MSG_ID_REQUEST_DATA_STREAM and self.kind == "ardupilot":
-            self._on_request_data_stream(m)
+            setpoints.on_request_data_stream(self, m)
         else:
             c.other_messages += 1
 
@@ -354,35 +365,6 @@ class AutopilotLink:
         if (src[0] == g.gcs_sysid) if g.gcs_sysid else (m.type == M.MAV_TYPE_GCS):
             self.counters.gcs_heartbeats += 1
             self.ap.gcs_heartbeat()
-
-    def _on_manual_control(self, m) -> None:
-        if m.target not in (0, self.system_id):
-            self.counters.misaddressed += 1
-            return
-        def axis(v: int, default: float) -> float:
-            return default if v == 32767 else max(-1.0, min(1.0, v / 1000.0))
-        self.counters.manual_controls += 1
-        self.ap.manual_control(axis(m.x, 0.0), axis(m.y, 0.0), max(0.0, axis(m.z, 0.5)),
-                               axis(m.r, 0.0))
-
-    def _on_attitude_target(self, m) -> None:
-        mask = m.type_mask
-        q = tuple(m.q)
-        rates = (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate)
-        ok = (mask & 128 or is_finite(*q)) and (mask & 64 or is_finite(m.thrust)) and all(
-            mask & bit or math.isfinite(rates[i]) for i, bit in enumerate((1, 2, 4)))
-        thrust = m.thrust if math.isfinite(m.thrust) else 0.0
-        if ok and self.ap.attitude_target(mask, q, rates, max(0.0, min(1.0, thrust))):
-            self.counters.attitude_targets_accepted += 1
-        else:
-            self.counters.attitude_targets_rejected += 1
-
-    def _on_request_data_stream(self, m) -> None:
-        sid, hz = m.req_stream_id, float(m.req_message_rate if m.start_stop else 0)
-        groups = _AP_STREAMS.values() if sid == M.MAV_DATA_STREAM_ALL else [_AP_STREAMS.get(sid, ())]
-        for names in groups:
-            for name in names:
-                self.sched.set_rate_hz(MSG_IDS[name], hz, self.world.time_usec)
 
     # --- reporting ---------------------------------------------------------------------
     def _log_counters(self, now: float) -> None:

@@ -22,7 +22,8 @@ docs/contract.md. Protocol summary (docs/vehicle.md has the long form):
 
 * Signed (``--signing-key FILE``, mavsign/signing.py): every datagram sent is signed; a received frame is used
   only when signed with our key and newer than the last one of its stream, otherwise it is dropped
-  before it is parsed and counted (``unsigned``, ``bad_signature``, ``replayed``). SETUP_SIGNING is
+  before it is parsed and counted (``unsigned``, ``bad_signature``, ``replayed``; link_signing.py); a
+  ``udpin`` endpoint learns its peer only from a datagram holding an authentic frame. SETUP_SIGNING is
   never obeyed (the spec allows it only over a secure channel, which UDP is not).
 
 Everything rejected is counted (``LinkCounters``), logged every 10 s of wall time and at exit.
@@ -41,7 +42,8 @@ from typing import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from mavsign.signing import TRUNCATED, Signing
+from mavsign.signing import Signing
+from sim_vehicle.link import link_signing
 from sim_vehicle.link.telemetry import VEHICLE_COMPONENT_ID, VEHICLE_SYSTEM_ID, TelemetryEncoder, _mcrf4xx
 from sim_vehicle.truth import TruthWriter
 from sim_vehicle.link.udp import UdpEndpoint
@@ -164,7 +166,7 @@ class VehicleLink:
         # signed link: every datagram sent is signed (UdpEndpoint.sign), every frame received verified
         self.signing = signing
         if signing is not None:
-            endpoint.sign = signing.sign_datagram
+            link_signing.attach(signing, endpoint)
         self.truth = truth
         self.log = log
         self.lockstep = lockstep
@@ -363,9 +365,7 @@ class VehicleLink:
         c = self.counters
         c.rx_datagrams += 1
         if self.signing is not None:   # only the frames our key signed go on, unsigned again
-            data, rejects = self.signing.verify_datagram(data)
-            if rejects:
-                self._count_rejects(rejects)
+            data = link_signing.verified(self.signing, self.ep, data, c)
             if not data:
                 return
         rx = self.rx
@@ -402,15 +402,6 @@ class VehicleLink:
                     self.log.info("heard heartbeat from system %d component %d", *key)
             else:
                 c.other_messages += 1
-
-    def _count_rejects(self, rejects) -> None:
-        """Frames a signed link dropped (signing.Signing.verify_datagram): unsigned, bad_signature,
-        replayed, bad_data (a message, as pymavlink counts one) or truncated (a cut tail)."""
-        c = self.counters
-        for reason, _system in rejects:
-            if reason != TRUNCATED:
-                c.rx_messages += 1
-            setattr(c, reason, getattr(c, reason) + 1)
 
     def _on_actuator_target(self, m) -> None:
         c = self.counters

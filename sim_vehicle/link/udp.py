@@ -4,7 +4,10 @@ URLs (pymavlink-style):
 - ``udpout:HOST:PORT`` (default ``udpout:127.0.0.1:14550``): send to HOST:PORT from an
   ephemeral local port; replies are received on the same socket, from anyone.
 - ``udpin:HOST:PORT``: bind HOST:PORT and send to the last peer heard from (nothing
-  is sent before a peer has spoken).
+  is sent before a peer has spoken). On a signed link (``sign`` set) the peer is learned only
+  from an authentic datagram: the link verifies each one and calls :meth:`UdpEndpoint.authentic`
+  when it held a frame signed with the key, so a forged or replayed datagram cannot redirect the
+  vehicle's telemetry.
 
 The receive buffer is raised to 4 MiB (the contract's minimum; the default buffer drops
 packets at a few kHz).
@@ -68,7 +71,9 @@ class UdpEndpoint:
         self._timeout_s: float | None = None
         self.tx_errors = 0
         self.tx_dropped_no_peer = 0
-        self.sign: Callable[[bytes], bytes] | None = None   # applied to every datagram sent (signing)
+        # signed link: applied to every datagram sent; the udpin peer is then learned only by authentic()
+        self.sign: Callable[[bytes], bytes] | None = None
+        self.last_addr: tuple[str, int] | None = None      # where the last datagram came from
 
     # --- sending ---------------------------------------------------------------------
     def send(self, data: bytes) -> None:
@@ -85,9 +90,15 @@ class UdpEndpoint:
 
     # --- receiving -------------------------------------------------------------------
     def _got(self, n: int, addr) -> bytes:
-        if self.kind == "udpin":
+        self.last_addr = addr
+        if self.kind == "udpin" and self.sign is None:
             self.peer = addr
         return self._buf[:n]
+
+    def authentic(self) -> None:
+        """The datagram just received held a frame signed with the key: a udpin endpoint replies there."""
+        if self.kind == "udpin" and self.last_addr is not None:
+            self.peer = self.last_addr
 
     def set_blocking_timeout(self, timeout_s: float) -> None:
         """Blocking mode with a kernel receive timeout (SO_RCVTIMEO), for recv_blocking."""
