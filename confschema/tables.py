@@ -128,7 +128,8 @@ def parse_table(cls: type, data: Mapping[str, Any], source: str, path: tuple[str
 
 
 def to_dict(obj: Any) -> dict[str, Any]:
-    """A validated object as plain TOML data: tuples as lists, absent (None) tables left out."""
+    """A validated object as plain TOML data: tuples as lists, absent (None) tables and keys left out (TOML
+    has no null: an absent optional key reads back as its default, None)."""
     out: dict[str, Any] = {}
     for f, spec in spec_fields(type(obj)):
         v = getattr(obj, f.name)
@@ -137,6 +138,6 @@ def to_dict(obj: Any) -> dict[str, Any]:
                 out[f.name] = to_dict(v)
         elif isinstance(spec, Array):
             out[f.name] = [to_dict(x) for x in v]
-        else:
+        elif v is not None:
             out[f.name] = list(v) if isinstance(v, tuple) else v
     return out

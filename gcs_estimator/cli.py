@@ -9,7 +9,7 @@
     gcs-estimator identify LOG --airframe FILE --out DIR [--quiet]      (LOG: .tlog, .ulg or .bin)
     gcs-estimator sweep SPEC.toml --out DIR [--workers N] [--scheduler ADDRESS] | sweep --report DIR
     gcs-estimator listen --connect URL --airframe FILE --out DIR [--dashboard[=spawn|web|off]] [--duration-s S]
-                      [--excite roll|pitch|yaw] [--quiet]
+                      [--excite roll|pitch|yaw] [--signing-key FILE] [--service-config FILE] [--quiet]
 
 Exit codes: 0 when the run completed, 1 when it ended otherwise (link lost, interrupted, error; the
 outputs are still complete), 2 for bad input (one line ``gcs-estimator: error: ...`` on stderr).
@@ -78,7 +78,8 @@ def _add_signing(p: argparse.ArgumentParser) -> None:
     p.add_argument("--signing-key", metavar="FILE",
                    help="MAVLink 2 signing: FILE holds a passphrase on one line (key = its SHA-256, as MAVProxy's "
                         "`signing setup`); sign what is sent, use only telemetry signed with it, refuse a vehicle "
-                        "whose signing does not match ('experiment' gives the vehicle the same file)")
+                        "whose signing does not match ('experiment' gives the vehicle the same file). Default: "
+                        "the service config's [link] signing_key_file, else unsigned")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -170,6 +171,9 @@ def _add_listen(sub) -> None:
                     help="a vehicle silent this long (wall clock) has lost its link (default 3)")
     ls.add_argument("--connect-timeout-s", type=_positive, default=30.0, metavar="S",
                     help="give up when no vehicle is heard within S (default 30)")
+    _add_signing(ls)
+    ls.add_argument("--service-config", metavar="FILE",
+                    help="service TOML (default configs/service.toml): listen reads only its [link] signing_key_file")
     ls.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
@@ -204,12 +208,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _cmd_run(args) -> int:
     from gcs_estimator.config.load import load_configs
+    from gcs_estimator.config.service import signing_key_choice
+    from gcs_estimator.link.link_signing import signing_from_file
     from gcs_estimator.runtime.service import Service
 
-    from gcs_estimator.runtime.experiment import signing_from_file
-
     exp, svc = load_configs(args.experiment, args.service_config, args.duration_s, args.connect)
-    signing = signing_from_file(args.signing_key)
+    signing = signing_from_file(*signing_key_choice(args.signing_key, svc))
     try:
         service = Service(exp, svc, Path(args.out), dashboard=args.dashboard,
                           progress=None if args.quiet else sys.stdout,

@@ -88,23 +88,24 @@ def key_from_passphrase(passphrase: str) -> bytes:
     return hashlib.sha256(passphrase.encode("utf-8")).digest()
 
 
-def read_key_file(path: str | Path) -> bytes:
-    """The key from a file holding a passphrase on one line (surrounding white space ignored)."""
+def read_key_file(path: str | Path, label: str = "--signing-key") -> bytes:
+    """The key from a file holding a passphrase on one line (surrounding white space ignored).
+    ``label``: where the file was named (the option, or a config key), at the head of an error."""
     p = Path(path)
     try:
         raw = p.read_bytes()[:KEY_FILE_MAX_BYTES + 1]
     except OSError as exc:
-        raise SigningKeyError(f"--signing-key {p}: cannot read: {exc.strerror or type(exc).__name__}") from None
+        raise SigningKeyError(f"{label} {p}: cannot read: {exc.strerror or type(exc).__name__}") from None
     if len(raw) > KEY_FILE_MAX_BYTES:
-        raise SigningKeyError(f"--signing-key {p}: larger than {KEY_FILE_MAX_BYTES} bytes; "
+        raise SigningKeyError(f"{label} {p}: larger than {KEY_FILE_MAX_BYTES} bytes; "
                               "expected one line, a passphrase")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
-        raise SigningKeyError(f"--signing-key {p}: not UTF-8 text; expected one line, a passphrase") from None
+        raise SigningKeyError(f"{label} {p}: not UTF-8 text; expected one line, a passphrase") from None
     lines = [line.strip() for line in text.splitlines() if line.strip()]
     if len(lines) != 1:
-        raise SigningKeyError(f"--signing-key {p}: {len(lines)} non-empty lines; expected one line, a passphrase")
+        raise SigningKeyError(f"{label} {p}: {len(lines)} non-empty lines; expected one line, a passphrase")
     return key_from_passphrase(lines[0])
 
 

@@ -8,6 +8,9 @@ another output of a fan-out (simlab/fanout.py). For the listen tests and bench/b
 
 Every message received is kept in ``msgs`` with ``vt``: the vehicle time (s) of the latest stamped message
 received with or before it. Heartbeats go out every 0.2 s of wall time while receiving.
+
+``signing_key_file``: a signed flight — the vehicle gets ``--signing-key FILE`` and the pilot signs with the
+same key (pymavlink's own MAVLink 2 signing: it signs what it sends and drops what does not verify).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from pathlib import Path
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
+from mavsign.signing import read_key_file  # noqa: E402
 from simlab.fanout import FanOut  # noqa: E402
 from simlab.processes import free_udp_ports, start_sim_vehicle, stop_process  # noqa: E402
 
@@ -41,10 +45,12 @@ def _vehicle_time_s(m) -> float | None:
 
 
 class Pilot:
-    def __init__(self, port: int, target: int = 1, kind: str = "px4") -> None:
+    def __init__(self, port: int, target: int = 1, kind: str = "px4", key: bytes | None = None) -> None:
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
                                                source_component=190, dialect="ardupilotmega")
         self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 * 1024 * 1024)
+        if key is not None:
+            self.conn.setup_signing(key, sign_outgoing=True)
         self.mav = self.conn.mav
         self.target, self.kind = target, kind
         self.msgs: list = []
@@ -137,13 +143,16 @@ class Flight:
     """A vehicle (sim-vehicle, its autopilot personality) behind a fan-out to its pilot and ``listen_port``."""
 
     def __init__(self, log_dir: Path, config, listen_port: int, speedup: float, sysid: int = 1,
-                 seed: int | None = None, kind: str = "px4") -> None:
+                 seed: int | None = None, kind: str = "px4", signing_key_file: Path | None = None) -> None:
         vehicle_port, pilot_port = free_udp_ports(2)
         self.fan = FanOut(vehicle_port, [listen_port, pilot_port]).start()
-        self.pilot = Pilot(pilot_port, target=sysid, kind=kind)
+        key = None if signing_key_file is None else read_key_file(signing_key_file)
+        self.pilot = Pilot(pilot_port, target=sysid, kind=kind, key=key)
         args = ["--speedup", str(speedup), "--sysid", str(sysid)]
         if seed is not None:
             args += ["--seed", str(seed)]
+        if signing_key_file is not None:
+            args += ["--signing-key", str(signing_key_file)]
         self.sim = start_sim_vehicle(config, port=vehicle_port, lockstep=False, log_dir=log_dir, extra_args=args)
 
     def close(self) -> None:

@@ -22,6 +22,7 @@ from pymavlink.dialects.v20 import common as m2  # noqa: E402
 
 from mavsign.signing import Signing, key_from_passphrase  # noqa: E402
 from simlab.processes import free_udp_port, read_text, start_sim_vehicle, stop_process  # noqa: E402
+from test_signing_link import assert_no_secret  # noqa: E402
 
 CONFIG = "configs/vehicles/paper_px4.toml"
 PASSPHRASE = "px4-personality-signing-passphrase"
@@ -216,8 +217,8 @@ def test_signed_px4_obeys_only_signed_commands_setpoints_and_parameter_sets(tmp_
     assert c["attitude_targets_accepted"] == N and c["attitude_targets_rejected"] == 0
     assert c["param_sets_accepted"] == 2 and c["param_sets_refused"] == 0
     assert c["bad_data"] == c["truncated"] == c["misaddressed"] == 0
-    log = read_text(tmp_path / "vehicle" / "vehicle.log")
-    assert "MAVLink 2 signing on" in log and PASSPHRASE not in log
+    assert "MAVLink 2 signing on" in read_text(tmp_path / "vehicle" / "vehicle.log")
+    assert assert_no_secret([tmp_path / "vehicle"], PASSPHRASE) >= 4      # vehicle.log, truth.*, stdout/stderr
 
 
 def test_signed_udpin_px4_learns_its_peer_only_from_authentic_datagrams(tmp_path):

@@ -21,9 +21,11 @@ _KW = "keyword-only options with defaults, each a plain setting named at the cal
 # unit -> why it may break the rule.
 ALLOWED: dict[str, str] = {
     # modules
-    "gcs_estimator/link/mavlink.py": "GcsLink is one socket's state machine (receive, lockstep keep-alive, commands, "
-                                     "publishing: ~400 lines of one object's invariants); the codec (codec.py), "
-                                     "the telemetry assembly (telemetry.py) and the log (tlog.py) are apart",
+    "gcs_estimator/link/mavlink.py": "GcsLink is one socket's state machine (receive, lockstep keep-alive, "
+                                     "housekeeping: ~400 lines of one object's invariants, after a docstring "
+                                     "stating the link's rules); the codec (codec.py), the telemetry assembly "
+                                     "(telemetry.py), the log (tlog.py), the signing checks (link_signing.py), "
+                                     "the commands (commands.py) and the publishing (publish.py) are apart",
     "gcs_estimator/outputs/dashboard.py": "one Rerun sink (worker thread, viewer modes, one logging method per panel); "
                                           "the viewer process and .rrd files (rerun_tools.py) and the layout "
                                           "(dashboard_layout.py) are apart",

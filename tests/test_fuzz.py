@@ -49,7 +49,8 @@ LINK_CFG = LinkConfig(connect="udpin:127.0.0.1:0")
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 _V_SIGNING = ("unsigned", "bad_signature", "replayed", "bad_data")
-_G_OUTCOMES = ("rx_bad", "rx_foreign", "rx_messages", "rx_unsigned", "rx_bad_signature", "rx_replayed", "rx_signed")
+_G_OUTCOMES = ("rx_bad", "rx_foreign", "rx_other_component", "rx_messages", "rx_unsigned", "rx_bad_signature",
+               "rx_replayed", "rx_signed")
 pytestmark = pytest.mark.timeout(300)
 
 _quiet = logging.getLogger("fuzz.vehicle")
@@ -182,7 +183,7 @@ def _service_datagrams(link: GcsLink, addr, sender: Sender, recipes, rng: random
             assert outcomes >= 1, (data, r)
         if r.exact:
             assert outcomes == n, (d, r)
-        passed = d["rx_messages"] + d["rx_foreign"]
+        passed = d["rx_messages"] + d["rx_foreign"] + d["rx_other_component"]
         if signed:
             _passed(r, mode, whole, n, passed)
             if mode == "replay" and whole:

@@ -112,3 +112,27 @@ def test_parse_connect_url():
     assert parse_connect_url("udpout:127.0.0.1:14551") == ("udpout", "127.0.0.1", 14551)
     with pytest.raises(ValueError):
         parse_connect_url("udp:localhost")
+
+
+def test_signing_key_file_is_optional_relative_to_the_config_and_the_option_wins(tmp_path):
+    """[link] signing_key_file: absent = None (and left out of a written config: TOML has no null); a relative
+    path is made absolute from the config file's folder; an empty one is a one-line error; --signing-key wins."""
+    from confschema import dumps, to_dict
+    from gcs_estimator.config.service import signing_key_choice
+
+    cfg = load_service_config(SERVICE)
+    assert cfg.link.signing_key_file is None
+    assert "signing_key_file" not in dumps(to_dict(cfg))
+    assert signing_key_choice(None, cfg) == (None, "[link] signing_key_file")
+    p = tmp_path / "conf" / "service.toml"
+    p.parent.mkdir()
+    p.write_text(SERVICE.read_text().replace("[link]\n", '[link]\nsigning_key_file = "../keys/k.key"\n'))
+    cfg = load_service_config(p)
+    assert Path(cfg.link.signing_key_file) == (tmp_path / "conf" / ".." / "keys" / "k.key").absolute()
+    assert 'signing_key_file = "' in dumps(to_dict(cfg))
+    assert signing_key_choice(None, cfg) == (cfg.link.signing_key_file, "[link] signing_key_file")
+    assert signing_key_choice("mine.key", cfg) == ("mine.key", "--signing-key")
+    p.write_text(SERVICE.read_text().replace("[link]\n", '[link]\nsigning_key_file = ""\n'))
+    with pytest.raises(ConfigError) as e:
+        load_service_config(p)
+    assert "signing_key_file" in str(e.value) and "\n" not in str(e.value)

@@ -343,6 +343,44 @@ def test_junk_and_foreign_messages_do_not_break_the_link(pair, tmp_path):
     assert link.counts["rx_foreign"] == 1 and link.counts["rx_bad"] >= 1
 
 
+def test_another_component_of_the_vehicle_is_not_its_telemetry(pair):
+    """GIVEN the link and the vehicle's system sending from its autopilot (component 1) and from component 2
+    (a camera, a companion computer: same system id)
+    WHEN component 2 alone sends a whole step, an armed HEARTBEAT and an ARM COMMAND_ACK; then the autopilot
+    sends a step whose datagram carries component 2's ATTITUDE (roll 0.9) between its own (roll 0.2) and
+    its HIGHRES_IMU; and a GCS component's and MAVProxy's heartbeats come in
+    THEN component 2 alone neither connects the link nor makes a step, an armed state or an ACK; the step
+    is accepted with the autopilot's roll 0.2; every frame of component 2 is counted rx_other_component
+    (MAVProxy's, another system, rx_foreign), and the link keeps answering the vehicle."""
+    link, veh = pair
+    comp2 = FakeVehicle(link.local_address)
+    comp2.mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=2)
+    try:
+        comp2.send_step(1_000_000, roll=0.9)
+        comp2.send(comp2.pack(comp2.mav.heartbeat_encode(2, 12, mavlink2.MAV_MODE_FLAG_SAFETY_ARMED, 0, 4)),
+                   comp2.pack(comp2.mav.command_ack_encode(400, 0, 0, 0, 255, 190)))
+        assert _poll(link, 0.3) == TIMEOUT
+        assert link.status is LinkStatus.WAITING and link.vehicle_armed is None and 400 not in link.acks
+        assert link.counts["rx_other_component"] == 6 and link.counts["rx_messages"] == 0
+        own = veh.step_msgs(1_004_000, roll=0.2)
+        veh.send(*own[:3], comp2.pack(comp2.mav.attitude_encode(1004, 0.9, 0.0, 0.0, 0.0, 0.0, 0.0)), own[3])
+        assert _poll(link) == ACCEPTED
+        assert link.sample[tm.RPY_RAD][0] == pytest.approx(0.2)
+        gcs_comp = mavlink2.MAVLink(None, srcSystem=1, srcComponent=190)
+        mavproxy = mavlink2.MAVLink(None, srcSystem=255, srcComponent=230)
+        veh.send(gcs_comp.heartbeat_encode(6, 8, 0, 0, 4).pack(gcs_comp),
+                 mavproxy.heartbeat_encode(6, 8, 0, 0, 4).pack(mavproxy),
+                 veh.pack(veh.mav.heartbeat_encode(2, 12, 0, 0, 3)))
+        veh.send_step(1_008_000, roll=0.3)
+        assert _poll(link) == ACCEPTED and link.sample[tm.RPY_RAD][0] == pytest.approx(0.3)
+        assert link.vehicle_armed is False and link.status is LinkStatus.CONNECTED
+        assert link.counts["rx_other_component"] == 8 and link.counts["rx_foreign"] == 1
+        link.send_motor_fractions([0.1] * 4)
+        assert veh.recv("SET_ACTUATOR_CONTROL_TARGET").time_usec == 1_008_000
+    finally:
+        comp2.close()
+
+
 def test_iter_tlog_stops_at_a_truncated_record(tmp_path):
     from gcs_estimator.link.tlog import TlogWriter
     veh = FakeVehicle(("127.0.0.1", 9))

@@ -194,6 +194,50 @@ def test_sequence_gaps_count_lost_messages_per_component():
     assert s.lost == 3 and s.received == 9
 
 
+def test_listener_takes_a_vehicles_state_and_telemetry_only_from_its_autopilot_component():
+    """GIVEN a Listener on loopback and system 1 sending from its autopilot (component 1), from component 2 (a
+    companion computer: ATTITUDE, HIGHRES_IMU, an armed autopilot-looking HEARTBEAT, a STATUSTEXT) and from a
+    GCS component (190: a GCS HEARTBEAT)
+    WHEN one datagram holds all of them
+    THEN the items handed on are the autopilot's ATTITUDE and HEARTBEAT, the STATUSTEXT and the GCS heartbeat;
+    component 2's telemetry and heartbeat are counted rx_other_component; the system's heartbeat (armed
+    state, autopilot) is the autopilot's; no message counts as lost (component 2's sequence is still kept)."""
+    import socket
+
+    from gcs_estimator.link.listener import Listener
+
+    lst = Listener("udpin:127.0.0.1:0")
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        ap, comp2, gcs = (M.MAVLink(None, srcSystem=1, srcComponent=c) for c in (1, 2, 190))
+
+        def pack(mav, msg):
+            b = msg.pack(mav)
+            mav.seq = (mav.seq + 1) & 0xFF
+            return b
+        frames = [pack(comp2, comp2.attitude_encode(100, 0.9, 0.0, 0.0, 0.0, 0.0, 0.0)),
+                  pack(comp2, comp2.highres_imu_encode(100_000, 0, 0, -9.8, 1.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 63, 0)),
+                  pack(comp2, comp2.heartbeat_encode(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4,
+                                                     M.MAV_MODE_FLAG_SAFETY_ARMED, 0, 4)),
+                  pack(comp2, comp2.statustext_encode(6, b"companion up")),
+                  pack(gcs, gcs.heartbeat_encode(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 4)),
+                  pack(ap, ap.heartbeat_encode(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, 0, 0, 3)),
+                  pack(ap, ap.attitude_encode(100, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0))]
+        tx.sendto(b"".join(frames), lst.local_address)
+        items = lst.poll(1.0)
+    finally:
+        tx.close()
+        lst.close()
+    got = [(it.compid, it.msg_id) for it in items]
+    assert got == [(2, M.MAVLINK_MSG_ID_STATUSTEXT), (190, M.MAVLINK_MSG_ID_HEARTBEAT),
+                   (1, M.MAVLINK_MSG_ID_HEARTBEAT), (1, M.MAVLINK_MSG_ID_ATTITUDE)]
+    assert items[-1].values[1] == pytest.approx(0.2)
+    assert lst.counts["rx_other_component"] == 3 and lst.counts["rx_messages"] == 4
+    s = lst.systems[1]
+    assert s.armed is False and s.autopilot_compid == 1 and s.is_vehicle
+    assert s.lost == 0 and s.received == 7
+
+
 def test_dashboard_file_holds_the_identified_figures_and_events(tmp_path, flight):
     from gcs_estimator.outputs.dashboard import entity_paths, load_scalars
     from gcs_estimator.outputs.listen_dashboard import ListenDashboard

@@ -226,6 +226,22 @@ def test_framing_rejects_match_pymavlinks_framing():
     assert [r for r, _ in rejects] == [sg.BAD_DATA, sg.BAD_DATA, sg.UNSIGNED, sg.BAD_DATA, sg.TRUNCATED]
 
 
+def test_rejections_can_name_each_frames_source():
+    """verify_datagram(sources=True): each rejection carries the frame's system, component and message id
+    (what a link needs to tell a vehicle's telemetry from a ground station's traffic); junk carries -1s."""
+    rx = sg.Signing(KEY, clock=Clock())
+    veh = m2.MAVLink(None, srcSystem=1, srcComponent=2)
+    att = veh.attitude_encode(5, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0).pack(veh)
+    forged = sg.Signing(OTHER, clock=Clock()).sign(_frames(_gcs_mav())[0])
+    kept, rejects = rx.verify_datagram(att + forged + b"junk", sources=True)
+    assert kept == b""
+    assert rejects == ((sg.UNSIGNED, 1, 2, m2.MAVLINK_MSG_ID_ATTITUDE), (sg.BAD_SIGNATURE, 255, 190, 0),
+                       (sg.BAD_DATA, -1, -1, -1))
+    assert rx.verify_datagram(att + forged + b"junk")[1] == ((sg.UNSIGNED, 1), (sg.BAD_SIGNATURE, 255),
+                                                             (sg.BAD_DATA, -1))
+    assert sg.frame_source(att) == (1, 2, m2.MAVLINK_MSG_ID_ATTITUDE)
+
+
 def test_sign_refuses_what_is_not_one_unsigned_frame():
     s = sg.Signing(KEY, clock=Clock())
     f = _frames(_gcs_mav())[0]

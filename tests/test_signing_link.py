@@ -111,6 +111,21 @@ class SignedGcs:
         self.sock.close()
 
 
+def assert_no_secret(paths, passphrase: str, texts=()) -> int:
+    """No file of ``paths`` (folders: every file in them) nor text of ``texts`` holds the passphrase or its key
+    (raw, hex, base64). Returns how many files were read."""
+    key = key_from_passphrase(passphrase)
+    secrets = [passphrase.encode(), key, key.hex().encode(), key.hex().upper().encode(),
+               base64.b64encode(key), base64.b64encode(key).rstrip(b"=")]
+    files = [f for p in map(Path, paths) for f in ([p] if p.is_file() else p.rglob("*")) if f.is_file()]
+    for f in files:
+        data = f.read_bytes()
+        assert all(sec not in data for sec in secrets), f"{f} holds the key or passphrase"
+    for t in texts:
+        assert all(sec not in t.encode() for sec in secrets), "an output stream holds the key or passphrase"
+    return len(files)
+
+
 def _counters(log_dir: Path) -> dict:
     return json.loads((log_dir / "truth.json").read_text())["run"]["link_counters"]
 
@@ -239,6 +254,73 @@ def test_gcs_estimator_run_refusal_is_one_line_and_exit_1(tmp_path):
     assert len(lines) == 1 and SIGNING_MISMATCH[UNSIGNED] in lines[0], r.stdout
 
 
+def _service_config(tmp_path: Path, key_file_value: str) -> Path:
+    """configs/service.toml with [link] signing_key_file = key_file_value, written beside tmp_path/keys/."""
+    p = tmp_path / "service.toml"
+    p.write_text((REPO_ROOT / "configs" / "service.toml").read_text().replace(
+        "[link]\n", f'[link]\nsigning_key_file = "{key_file_value}"\n'))
+    return p
+
+
+def _run(tmp_path: Path, port: int, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run([str(Path(sys.executable).with_name("gcs-estimator")), "run", "--connect",
+                           f"udpin:127.0.0.1:{port}", "--experiment", str(short_experiment(tmp_path, "pitch_inertia")),
+                           "--out", str(tmp_path / "out"), *extra],
+                          cwd=REPO_ROOT, capture_output=True, text=True, timeout=60)
+
+
+@pytest.mark.parametrize("case", ["config key", "option wins"])
+def test_run_signs_with_the_service_configs_key_unless_the_option_names_one(tmp_path, case):
+    """GIVEN an unsigned vehicle and a service config whose [link] signing_key_file is a relative path (to the
+    config's folder): the good key file, or a bad one (two lines) while --signing-key names the good one
+    WHEN `gcs-estimator run --service-config S` flies it
+    THEN the service signs (it refuses the unsigned vehicle with the one mismatch line, exit 1): from the
+    config's key, or from the option's, the config's bad file never read."""
+    key_file(tmp_path)
+    bad = tmp_path / "keys" / "bad.key"
+    bad.write_text("one\ntwo\n")
+    svc = _service_config(tmp_path, "keys/signing.key" if case == "config key" else "keys/bad.key")
+    extra = ("--signing-key", str(key_file(tmp_path))) if case == "option wins" else ()
+    port = free_udp_port()
+    sim = start_sim_vehicle(CONFIG, port=port, lockstep=True, log_dir=tmp_path / "vehicle")
+    try:
+        r = _run(tmp_path, port, "--service-config", str(svc), *extra)
+    finally:
+        stop_process(sim)
+    assert r.returncode == 1, r.stdout + r.stderr
+    lines = [ln for ln in r.stdout.splitlines() if "signing mismatch" in ln]
+    assert len(lines) == 1 and SIGNING_MISMATCH[UNSIGNED] in lines[0], r.stdout
+    assert PASSPHRASE not in r.stdout + r.stderr
+
+
+def test_a_bad_key_file_in_the_service_config_is_one_line_naming_the_key_exit_2(tmp_path):
+    bad = tmp_path / "keys" / "bad.key"
+    bad.parent.mkdir()
+    bad.write_text(f"{PASSPHRASE}\nsecond\n")
+    r = _run(tmp_path, free_udp_port(), "--service-config", str(_service_config(tmp_path, "keys/bad.key")))
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "[link] signing_key_file" in r.stderr and "2 non-empty lines" in r.stderr
+    assert str(bad) in r.stderr and PASSPHRASE not in r.stderr + r.stdout
+
+
+def test_experiment_takes_the_key_from_the_service_config(tmp_path):
+    """GIVEN a service config naming the key file ([link] signing_key_file), no --signing-key
+    WHEN `gcs-estimator experiment` flies the shortened pitch_inertia
+    THEN the vehicle was started signed with the same key (truth.json signing) and the flight completes with
+    nothing rejected on either side."""
+    key_file(tmp_path)
+    svc = _service_config(tmp_path, "keys/signing.key")
+    r = _experiment(tmp_path, short_experiment(tmp_path, "pitch_inertia"), tmp_path / "out",
+                    "--service-config", str(svc))
+    assert assert_no_secret([tmp_path / "out"], PASSPHRASE, (r.stdout, r.stderr)) > 10
+    e = json.loads((tmp_path / "out" / "estimates.json").read_text())
+    assert e["status"] == "completed" and e["link"]["rejected"]["accepted"] > 2000
+    assert e["link"]["rx_unsigned"] == e["link"]["rx_bad_signature"] == e["link"]["rx_signed"] == 0
+    assert json.loads((tmp_path / "out" / "vehicle" / "truth.json").read_text())["signing"] is True
+    c = _counters(tmp_path / "out" / "vehicle")
+    assert c["unsigned"] == c["bad_signature"] == c["replayed"] == 0 and c["actuator_accepted"] > 2000
+
+
 @pytest.mark.parametrize("prog", ["sim-vehicle", "gcs-estimator"])
 def test_bad_key_file_is_one_line_exit_2(tmp_path, prog):
     bad = tmp_path / "two_lines.key"
@@ -284,13 +366,6 @@ def test_signed_experiment_flies_the_unsigned_flight_and_leaks_no_key(tmp_path):
     assert c["unsigned"] == c["bad_signature"] == c["replayed"] == c["bad_data"] == 0
     assert json.loads((tmp_path / "signed" / "vehicle" / "truth.json").read_text())["signing"] is True
     # no key anywhere
-    secrets = [PASSPHRASE.encode(), KEY, KEY.hex().encode(), KEY.hex().upper().encode(),
-               base64.b64encode(KEY), base64.b64encode(KEY).rstrip(b"=")]
     files = [p for p in (tmp_path / "signed").rglob("*") if p.is_file()]
-    assert len(files) > 10 and any(p.suffix == ".tlog" for p in files) and any(p.suffix == ".rrd" for p in files)
-    for p in files:
-        data = p.read_bytes()
-        for s in secrets:
-            assert s not in data, f"{p} holds the key or passphrase"
-    for text in (signed.stdout, signed.stderr):
-        assert all(s not in text.encode() for s in secrets)
+    assert any(p.suffix == ".tlog" for p in files) and any(p.suffix == ".rrd" for p in files)
+    assert assert_no_secret([tmp_path / "signed"], PASSPHRASE, (signed.stdout, signed.stderr)) > 10

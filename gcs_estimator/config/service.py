@@ -7,6 +7,7 @@ default and range: docs/configuration.md (generated from the classes below).
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,7 +16,7 @@ from typing import Any, Mapping
 from confschema import ConfigError, flag, integer, number, parse, read_toml, table, text
 
 __all__ = ["ConfigError", "AirframeConfig", "LinkConfig", "FilterConfig", "ServiceConfig", "parse_connect_url",
-           "parse_service_config", "load_service_config", "read_toml"]
+           "parse_service_config", "load_service_config", "read_toml", "signing_key_choice"]
 
 # udpin:HOST:PORT (listen; reply to where the vehicle is heard from) or udpout:HOST:PORT
 _URL_RE = re.compile(r"^(udpin|udpout):([^:\s]+):(\d{1,5})$")
@@ -61,6 +62,11 @@ class LinkConfig:
     lockstep_keepalive_s: float = number("s", "re-send the last motor command when no new step arrives this long "
                                          "after it (a lost datagram in lockstep); 0 = off, else >= 0.001",
                                          default=0.003, ge=0, le=1)
+    signing_key_file: str | None = text("MAVLink 2 signing: a file holding the passphrase on one line (key = its "
+                                        "SHA-256, as MAVProxy's `signing setup`), relative to this file's folder; "
+                                        "used by run, experiment and listen when --signing-key is not given; "
+                                        "absent = unsigned", default=None, non_empty=True, max_len=4096,
+                                        rule="a file path (the key file, never the passphrase itself)")
 
 
 @dataclass(frozen=True)
@@ -111,5 +117,19 @@ def parse_service_config(data: Mapping[str, Any], source: str = "<config>") -> S
 
 
 def load_service_config(path: str | Path) -> ServiceConfig:
-    """Read and validate a service TOML file (e.g. configs/service.toml)."""
-    return parse_service_config(read_toml(path), str(Path(path)))
+    """Read and validate a service TOML file (e.g. configs/service.toml); a relative ``[link]
+    signing_key_file`` is made absolute from the file's folder."""
+    cfg = parse_service_config(read_toml(path), str(Path(path)))
+    key = cfg.link.signing_key_file
+    if key is not None and not Path(key).is_absolute():
+        key = str((Path(path).parent / key).absolute())
+        cfg = dataclasses.replace(cfg, link=dataclasses.replace(cfg.link, signing_key_file=key))
+    return cfg
+
+
+def signing_key_choice(cli_key_file: str | None, cfg: ServiceConfig) -> tuple[str | None, str]:
+    """(the key file to sign with or None, where it was named): ``--signing-key FILE`` wins over the config's
+    ``[link] signing_key_file``."""
+    if cli_key_file is not None:
+        return cli_key_file, "--signing-key"
+    return cfg.link.signing_key_file, "[link] signing_key_file"

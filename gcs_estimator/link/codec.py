@@ -172,3 +172,27 @@ _SET_ACTUATOR_CONTROL_TARGET = FastFramer(mavlink2.MAVLink_set_actuator_control_
 _NAMED_VALUE_FLOAT = FastFramer(mavlink2.MAVLink_named_value_float_message)
 assert mavlink2.MAVLink_set_actuator_control_target_message.unpacker.format == "<Q8fBBB"
 assert mavlink2.MAVLink_named_value_float_message.unpacker.format == "<If10s"
+
+
+def decode_datagram(fast: FastDecoder, mav, data) -> tuple[list, int]:
+    """One datagram's messages and how many malformed or cut-off parts it held: ``fast`` for the usual
+    datagrams, pymavlink's ``mav`` (its parser state reset after the datagram: a datagram is
+    self-contained, never completed with the next one) for anything unusual."""
+    msgs = fast.decode(data)
+    if msgs is not None:
+        mav.total_bytes_received += len(data)
+        mav.total_packets_received += len(msgs)
+        return msgs, 0
+    bad = 0
+    try:
+        msgs = mav.parse_buffer(data) or []
+    except Exception:               # a malformed frame must not stop the receiver
+        msgs = []
+        bad += 1
+        mav.buf_index = len(mav.buf)
+    if mav.buf_index != len(mav.buf):
+        bad += 1
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+    return msgs, bad

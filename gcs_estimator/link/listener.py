@@ -11,6 +11,17 @@ Decoding: the high-rate telemetry goes through :class:`FastDecoder` as lean tupl
 ArduPilot's own messages are understood too. Every frame heard is written to the tlog with its receive
 time, and so is every frame sent.
 
+Components: a system's state and telemetry come from its autopilot, component 1 (MAV_COMP_ID_AUTOPILOT1, as
+docs/contract.md fixes it). The estimation's messages (:data:`TELEMETRY`) and non-GCS heartbeats from another
+component of the system (a camera, a gimbal, a companion computer) are dropped and counted
+``rx_other_component`` (their sequence numbers still count, so losses stay right); anything else they send
+(STATUSTEXT, a GCS component's heartbeat, ...) goes on as before.
+
+Signing (``signing=``, from ``listen --signing-key FILE`` or ``[link] signing_key_file``; link_signing.py):
+what is sent is signed; only frames signed with the key are used, the others dropped before parsing and
+counted (``rx_unsigned``, ``rx_bad_signature``, ``rx_replayed``); without a key, signed frames are dropped
+(``rx_signed``). The first of those that is a vehicle's telemetry is :attr:`Listener.signing_mismatch`.
+
 Sending: :meth:`Listener.send` packs a message with our ids and sends it to the address the system was last
 heard from (``udpin``) or to the URL's address (``udpout``). A HEARTBEAT goes to every such address at
 ``heartbeat_hz`` from :meth:`Listener.poll`. Its type is ``MAV_TYPE_ONBOARD_CONTROLLER`` while listening
@@ -34,11 +45,15 @@ from pymavlink.dialects.v20 import ardupilotmega as apm  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
 from gcs_estimator.config.service import parse_connect_url  # noqa: E402
+from gcs_estimator.link.codec import decode_datagram  # noqa: E402
+from gcs_estimator.link.link_signing import ReceiveSigning  # noqa: E402
 from gcs_estimator.link.mavlink import RCVBUF_BYTES, FastDecoder  # noqa: E402
 from gcs_estimator.link.tlog import TlogWriter  # noqa: E402
+from mavsign.signing import IFLAG_SIGNED, Signing  # noqa: E402
 
 LISTEN_SYSTEM_ID = 255
 LISTEN_COMPONENT_ID = 191         # MAV_COMP_ID_ONBOARD_COMPUTER: not the 190 a GCS (and `run`) uses
+AUTOPILOT_COMPONENT_ID = 1        # MAV_COMP_ID_AUTOPILOT1: the vehicle's autopilot (docs/contract.md)
 SEQ_GAP_MAX = 128                 # a backward or huge jump is a restart or a reorder, not a loss
 
 M = mavlink2
@@ -53,6 +68,8 @@ LEAN = {
     M.MAVLINK_MSG_ID_ATTITUDE: ("time_boot_ms", "roll", "pitch", "yaw"),
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: ("time_boot_ms", "z", "vz"),
 }
+# what the estimation (listen_topics.py) and --excite take from a vehicle: only from its autopilot component
+TELEMETRY = frozenset(LEAN) | {M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE}
 _FAST_TYPES = (M.MAVLink_heartbeat_message, M.MAVLink_sys_status_message, M.MAVLink_attitude_message,
                M.MAVLink_local_position_ned_message, M.MAVLink_highres_imu_message,
                M.MAVLink_actuator_output_status_message, M.MAVLink_command_ack_message,
@@ -124,14 +141,17 @@ class Listener:
 
     def __init__(self, connect: str, tlog_path: str | Path | None = None, heartbeat_hz: float = 1.0,
                  source_system: int = LISTEN_SYSTEM_ID, source_component: int = LISTEN_COMPONENT_ID,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, signing: Signing | None = None) -> None:
         self.mode, host, port = parse_connect_url(connect)
         self.clock = clock
         self.mav = apm.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
         self.mav.robust_parsing = True
         self.systems: dict[int, System] = {}
         self.commanding = False
-        self.counts = {"rx_datagrams": 0, "rx_messages": 0, "rx_bad": 0, "tx_messages": 0, "tx_errors": 0}
+        self.counts = {"rx_datagrams": 0, "rx_messages": 0, "rx_bad": 0, "rx_other_component": 0,
+                       "tx_messages": 0, "tx_errors": 0}
+        self.signing = signing
+        self._rx_signing = ReceiveSigning(signing, self.counts, self._is_vehicle_frame)
         self._fast = FastDecoder(types=_FAST_TYPES, lean=LEAN)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
@@ -157,6 +177,15 @@ class Listener:
     @property
     def local_address(self) -> tuple[str, int]:
         return self._sock.getsockname()
+
+    @property
+    def signing_mismatch(self) -> tuple[str, int] | None:
+        """(the SIGNING_MISMATCH line, system id) of the first vehicle telemetry frame whose signing did not
+        match ours (link_signing.py), or None."""
+        return self._rx_signing.mismatch
+
+    def _is_vehicle_frame(self, system: int, component: int, msg_id: int) -> bool:
+        return component == AUTOPILOT_COMPONENT_ID and msg_id in TELEMETRY and system != self.mav.srcSystem
 
     def close(self) -> None:
         if self.closed:
@@ -188,20 +217,16 @@ class Listener:
             self._datagram(data, addr, items)
 
     def _datagram(self, data: bytes, addr, items: list[Item]) -> None:
-        self.counts["rx_datagrams"] += 1
+        c = self.counts
+        c["rx_datagrams"] += 1
         t_rx = self.clock()
-        decoded = self._fast.decode(data)
+        if self.signing is not None:   # only the frames our key signed go on, unsigned again
+            data = self._rx_signing.verify(data)
+            if not data:
+                return
+        decoded, bad = decode_datagram(self._fast, self.mav, data)
+        c["rx_bad"] += bad
         frames: list[bytes] = []
-        if decoded is None:
-            try:
-                decoded = self.mav.parse_buffer(data) or []
-            except Exception:          # a malformed frame must not stop the listener
-                decoded = []
-                self.counts["rx_bad"] += 1
-            if self.mav.buf_index != len(self.mav.buf):     # a datagram is self-contained
-                self.counts["rx_bad"] += 1
-                self.mav.buf, self.mav.buf_index = bytearray(), 0
-                self.mav.expected_length = apm.HEADER_LEN_V1 + 2
         for m in decoded:
             if type(m) is tuple:
                 msg_id, frame = m[0], m[3]
@@ -209,7 +234,10 @@ class Listener:
                 item = Item(sysid, compid, msg_id, m[2], None, t_rx)
             else:
                 if m._header.msgId < 0:
-                    self.counts["rx_bad"] += 1
+                    c["rx_bad"] += 1
+                    continue
+                if m._header.incompat_flags & IFLAG_SIGNED:   # signed, and we have no key: not used
+                    self._rx_signing.signed_without_key(m.get_msgbuf())
                     continue
                 frame = m.get_msgbuf()
                 sysid, seq, compid = m._header.srcSystem, m._header.seq, m._header.srcComponent
@@ -225,6 +253,10 @@ class Listener:
             s.count_seq(compid, seq)
             s.last_rx = t_rx
             s.address = addr if self.mode == "udpin" else self._peer
+            if compid != AUTOPILOT_COMPONENT_ID and (item.msg_id in TELEMETRY or (
+                    item.msg_id == M.MAVLINK_MSG_ID_HEARTBEAT and item.msg.type != M.MAV_TYPE_GCS)):
+                c["rx_other_component"] += 1       # not the vehicle's autopilot: not its state or telemetry
+                continue
             if item.msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
                 hb = item.msg
                 if hb.type != M.MAV_TYPE_GCS and hb.autopilot != M.MAV_AUTOPILOT_INVALID:
@@ -232,7 +264,7 @@ class Listener:
                     s.autopilot_compid = s.autopilot_compid or compid
                 elif s.heartbeat is None:
                     s.heartbeat = hb
-            self.counts["rx_messages"] += 1
+            c["rx_messages"] += 1
             items.append(item)
         if self._tlog is not None and frames:
             self._tlog.write_many(frames, time.time())
@@ -245,8 +277,9 @@ class Listener:
         return out
 
     def _send_to(self, buf: bytes, addr) -> None:
+        """Send one packed frame (signed here on a signed link; logged unsigned)."""
         try:
-            self._sock.sendto(buf, addr)
+            self._sock.sendto(buf if self.signing is None else self.signing.sign(buf), addr)
         except OSError:
             self.counts["tx_errors"] += 1
             return

@@ -31,15 +31,20 @@ has already advanced past (sim_vehicle/link/mavlink.py). Duplicate / out-of-orde
 duplicated datagrams) are not new: answer them with :meth:`repeat_command` (rate-limited), never
 with a new command.
 
-MAVLink 2 signing (``signing=`` a signing.Signing, from ``--signing-key FILE``): every frame sent is
-signed; a frame received is used only when signed with the key and newer than the last one of its
-stream (the others are dropped before parsing, counted ``rx_unsigned`` / ``rx_bad_signature`` /
-``rx_replayed``). Without a key, signed frames are dropped (``rx_signed``): the service uses only
-telemetry whose signing matches its own. While no vehicle has been heard, a vehicle frame whose
-signing does not match makes :meth:`GcsLink.poll` raise :class:`SigningError` (one line: what does not
-match), so the service never arms a vehicle it cannot authenticate or that cannot authenticate it. The
-telemetry log holds the frames as an unsigned link carries them (signatures checked on receipt,
-added on sending), so it replays without the key and never holds anything derived from it.
+Only the vehicle's autopilot (system 1, component 1) is listened to: another system's frames are counted
+``rx_foreign``, another component's of the vehicle's system (a camera, a companion computer, a GCS
+component) ``rx_other_component``; neither is used nor keeps the link alive (both are in the tlog).
+
+MAVLink 2 signing (``signing=`` a mavsign.signing.Signing, from ``--signing-key FILE`` or ``[link]
+signing_key_file``; link_signing.py): every frame sent is signed; a frame received is used only when
+signed with the key and newer than the last one of its stream (the others are dropped before parsing,
+counted ``rx_unsigned`` / ``rx_bad_signature`` / ``rx_replayed``). Without a key, signed frames are
+dropped (``rx_signed``): the service uses only telemetry whose signing matches its own. While no vehicle
+has been heard, a vehicle frame whose signing does not match makes :meth:`GcsLink.poll` raise
+:class:`SigningError` (one line: what does not match), so the service never arms a vehicle it cannot
+authenticate or that cannot authenticate it. The telemetry log holds the frames as an unsigned link
+carries them (signatures checked on receipt, added on sending), so it replays without the key and never
+holds anything derived from it. Estimates go back as NAMED_VALUE_FLOAT (publish.py).
 """
 
 from __future__ import annotations
@@ -58,22 +63,29 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from gcs_estimator.config.service import LinkConfig, parse_connect_url
 from gcs_estimator.link.codec import (  # noqa: F401 — FastDecoder, FastFramer, LEAN_STEP_FIELDS re-exported
-    _NAMED_VALUE_FLOAT,
     _SET_ACTUATOR_CONTROL_TARGET,
     LEAN_STEP_FIELDS,
     FastDecoder,
     FastFramer,
+    decode_datagram,
 )
+from gcs_estimator.link.commands import (  # noqa: F401 — the errors and mav_result_name re-exported
+    VEHICLE_COMPONENT_ID,
+    VEHICLE_SYSTEM_ID,
+    CommandError,
+    LinkError,
+    VehicleCommands,
+    mav_result_name,
+)
+from gcs_estimator.link.link_signing import SIGNING_MISMATCH, ReceiveSigning, SigningError  # noqa: F401
+from gcs_estimator.link.publish import NAME_MAX_CHARS, EstimatePublisher  # noqa: F401
 from gcs_estimator.link.telemetry import ACCEPTED, NOT_A_STEP, REJECTED, TelemetryAssembler
-from mavsign.signing import BAD_SIGNATURE, IFLAG_SIGNED, UNSIGNED, Signing
 from gcs_estimator.link.tlog import TlogWriter
+from mavsign.signing import IFLAG_SIGNED, Signing
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = 190
-VEHICLE_SYSTEM_ID = 1
-VEHICLE_COMPONENT_ID = 1
 RCVBUF_BYTES = 4 * 1024 * 1024
-NAME_MAX_CHARS = 10            # NAMED_VALUE_FLOAT.name is char[10]
 KEEPALIVE_MAX_REPEATS = 8      # keep-alive copies of one command at most (then the vehicle's own re-send;
                                # and a realtime vehicle's failsafe is not held off by a stale command)
 
@@ -83,45 +95,16 @@ LINK_LOST = 3                  # the link just went LOST (see status_reason)
 
 _MSG_ID_HEARTBEAT = 0
 _MSG_ID_COMMAND_ACK = 77
-_MSG_ID_BAD_DATA = mavlink2.MAVLINK_MSG_ID_BAD_DATA     # -1 (bad CRC, junk)
-_MSG_ID_UNKNOWN = mavlink2.MAVLINK_MSG_ID_UNKNOWN       # -2 (an id not in the dialect: CRC not checkable)
 _OLD_STEP = ("duplicate", "out_of_order")    # rejections of a step already heard (not a new one)
-# signing.Signing.verify_datagram's reasons -> counts
-_SIGNING_COUNTS = {"unsigned": "rx_unsigned", "bad_signature": "rx_bad_signature", "replayed": "rx_replayed",
-                   "bad_data": "rx_bad", "truncated": "rx_bad"}
-SIGNING_MISMATCH = {
-    UNSIGNED: "signing mismatch: the vehicle's telemetry is unsigned and the service has a signing key "
-              "(--signing-key): start the vehicle with the same key",
-    BAD_SIGNATURE: "signing mismatch: the vehicle's telemetry is signed with another key than the service's "
-                   "(--signing-key): give both the same passphrase",
-    "signed": "signing mismatch: the vehicle signs its telemetry (MAVLink 2 signing) and the service has no "
-              "key: give the service the vehicle's key (--signing-key FILE)",
-}
 
 
-class SigningError(RuntimeError):
-    """The vehicle's MAVLink 2 signing does not match the service's (SIGNING_MISMATCH)."""
+def _is_vehicle(system: int, component: int, _msg_id: int) -> bool:
+    """A frame of the vehicle's autopilot (the contract's 1/1): its signing must match ours."""
+    return system == VEHICLE_SYSTEM_ID and component == VEHICLE_COMPONENT_ID
+
 
 __all__ = ["GcsLink", "LinkStatus", "LinkError", "CommandError", "SigningError", "TIMEOUT", "ACCEPTED",
            "REJECTED", "LINK_LOST", "FastDecoder", "FastFramer"]
-
-
-class LinkError(RuntimeError):
-    """The link cannot do what was asked (closed, no vehicle address, no ACK)."""
-
-
-def mav_result_name(result: int) -> str:
-    """MAV_RESULT_DENIED for 2, the number itself for a value the dialect does not know."""
-    e = mavlink2.enums["MAV_RESULT"].get(result)
-    return e.name if e else str(result)
-
-
-class CommandError(LinkError):
-    """A COMMAND_LONG was answered with a result other than MAV_RESULT_ACCEPTED, or not at all."""
-
-    def __init__(self, message: str, result: int | None) -> None:
-        super().__init__(message)
-        self.result = result      # MAV_RESULT_* or None when no ACK came
 
 
 class LinkStatus(enum.Enum):
@@ -131,14 +114,13 @@ class LinkStatus(enum.Enum):
     CLOSED = "closed"
 
 
-class GcsLink:
-    """The service's side of the contract: telemetry in (as samples), commands out."""
+class GcsLink(VehicleCommands):
+    """The service's side of the contract: telemetry in (as samples), commands out (commands.py)."""
 
     def __init__(self, cfg: LinkConfig, tlog_path: str | Path | None = None,
                  clock: Callable[[], float] = time.monotonic, signing: Signing | None = None) -> None:
         self.cfg = cfg
         self.signing = signing
-        self._signing_problem: str | None = None
         self._mode, host, port = parse_connect_url(cfg.connect)
         self._clock = clock
         self.mav = mavlink2.MAVLink(None, srcSystem=GCS_SYSTEM_ID, srcComponent=GCS_COMPONENT_ID)
@@ -150,13 +132,13 @@ class GcsLink:
         self.vehicle_address: tuple[str, int] | None = None
         self.vehicle_armed: bool | None = None        # from the vehicle's HEARTBEAT base_mode
         self.acks: dict[int, int] = {}                # command -> MAV_RESULT of its last COMMAND_ACK to us
-        self.counts = {"rx_datagrams": 0, "rx_messages": 0, "rx_bad": 0, "rx_foreign": 0,
+        self.counts = {"rx_datagrams": 0, "rx_messages": 0, "rx_bad": 0, "rx_foreign": 0, "rx_other_component": 0,
                        "tx_messages": 0, "tx_errors": 0, "tx_keepalive": 0, "tx_repeat": 0,
                        "rx_unsigned": 0, "rx_bad_signature": 0, "rx_replayed": 0, "rx_signed": 0}
+        self._rx_signing = ReceiveSigning(signing, self.counts, _is_vehicle)
         self._pending: collections.deque = collections.deque()
         self._rxbuf_size = 65535
         self._controls = [0.0] * 8
-        self._names: dict[str, bytes] = {}
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
@@ -179,8 +161,7 @@ class GcsLink:
         self._last_rx = now
         self._hb_period = 1.0 / cfg.heartbeat_hz
         self._next_hb = now
-        self._publish_period = 1.0 / cfg.publish_hz
-        self._next_publish = now
+        self._publisher = EstimatePublisher(self, 1.0 / cfg.publish_hz, clock)
         # lockstep keep-alive: the last motor command (time_usec, c0..c3), when it was last sent,
         # and when to re-send it (inf: a new step arrived since, or keep-alive off)
         self._ka_period = cfg.lockstep_keepalive_s
@@ -211,14 +192,8 @@ class GcsLink:
     def signing_problem(self) -> str | None:
         """Why the vehicle's signing does not match ours (SIGNING_MISMATCH), while no vehicle frame has been
         accepted (status WAITING); None otherwise."""
-        return self._signing_problem if self.status is LinkStatus.WAITING else None
-
-    def _signing_rejects(self, rejects) -> None:
-        c = self.counts
-        for reason, system in rejects:
-            c[_SIGNING_COUNTS[reason]] += 1
-            if system == VEHICLE_SYSTEM_ID and reason in SIGNING_MISMATCH and self._signing_problem is None:
-                self._signing_problem = SIGNING_MISMATCH[reason]
+        m = self._rx_signing.mismatch
+        return m[0] if m is not None and self.status is LinkStatus.WAITING else None
 
     def seconds_since_rx(self) -> float:
         return self._clock() - self._last_rx
@@ -265,6 +240,7 @@ class GcsLink:
             raise LinkError("poll() on a closed link")
         if self.signing_problem is not None:
             raise SigningError(self.signing_problem)
+        rx_signing = self._rx_signing
         clock = self._clock
         deadline = clock() + timeout_s
         pending = self._pending
@@ -273,8 +249,8 @@ class GcsLink:
                 r = self._handle(pending.popleft())
                 if r != NOT_A_STEP:
                     return r
-            if self._signing_problem is not None and self.status is LinkStatus.WAITING:
-                raise SigningError(self._signing_problem)
+            if rx_signing.mismatch is not None and self.status is LinkStatus.WAITING:
+                raise SigningError(rx_signing.mismatch[0])
             now = clock()
             if self._housekeeping(now):
                 return LINK_LOST
@@ -358,12 +334,12 @@ class GcsLink:
         c = self.counts
         c["rx_datagrams"] += 1
         if self.signing is not None:   # only the frames our key signed go on, unsigned again
-            data, rejects = self.signing.verify_datagram(data)
-            if rejects:
-                self._signing_rejects(rejects)
+            data = self._rx_signing.verify(data)
             if not data:
                 return
-        msgs = self._decode(data)
+        msgs, bad = decode_datagram(self._fast_rx, self.mav, data)
+        if bad:
+            c["rx_bad"] += bad
         if not msgs:
             return
         t_unix = time.time()
@@ -373,20 +349,22 @@ class GcsLink:
         for m in msgs:
             if type(m) is tuple:         # a lean item (FastDecoder): (msg_id, src_system, values, frame)
                 logged.append(m[3])
-                src = m[1]
+                src, comp = m[1], m[3][6]
             else:
-                if m._header.msgId < 0:  # BAD_DATA / UNKNOWN: counted, never logged (a tlog record is a frame)
+                h = m._header
+                if h.msgId < 0:          # BAD_DATA / UNKNOWN: counted, never logged (a tlog record is a frame)
                     c["rx_bad"] += 1
                     continue
-                if m._header.incompat_flags & IFLAG_SIGNED:   # signed, and we have no key (else verified
-                    c["rx_signed"] += 1                      # and unsigned again above): not used
-                    if m._header.srcSystem == VEHICLE_SYSTEM_ID and self._signing_problem is None:
-                        self._signing_problem = SIGNING_MISMATCH["signed"]
+                if h.incompat_flags & IFLAG_SIGNED:   # signed, and we have no key (else verified and
+                    self._rx_signing.signed_without_key(m.get_msgbuf())   # unsigned again above): not used
                     continue
                 logged.append(m.get_msgbuf())
-                src = m._header.srcSystem
+                src, comp = h.srcSystem, h.srcComponent
             if src != VEHICLE_SYSTEM_ID:
                 c["rx_foreign"] += 1
+                continue
+            if comp != VEHICLE_COMPONENT_ID:      # another component of the vehicle's system: not its autopilot
+                c["rx_other_component"] += 1
                 continue
             c["rx_messages"] += 1
             vehicle_heard = True
@@ -403,29 +381,6 @@ class GcsLink:
                 self.status_reason = f"vehicle heard from {addr[0]}:{addr[1]}"
                 if first:   # greet at once rather than at the next poll
                     self._housekeeping(self._clock())
-
-    def _decode(self, data: bytes) -> list | None:
-        """One datagram's messages: the fast decoder for the usual datagrams, pymavlink for anything unusual
-        (counted ``rx_bad`` when malformed or cut off)."""
-        mav = self.mav
-        msgs = self._fast_rx.decode(data)
-        if msgs is not None:
-            mav.total_bytes_received += len(data)
-            mav.total_packets_received += len(msgs)
-            return msgs
-        try:
-            msgs = mav.parse_buffer(data)
-        except Exception:               # a malformed frame must not kill the service
-            msgs = None
-            self.counts["rx_bad"] += 1
-            mav.buf_index = len(mav.buf)
-        if mav.buf_index != len(mav.buf):
-            # A datagram is self-contained: never complete its cut-off tail with the next one.
-            self.counts["rx_bad"] += 1
-            mav.buf = bytearray()
-            mav.buf_index = 0
-            mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
-        return msgs
 
     def _housekeeping(self, now: float) -> bool:
         """Heartbeat, tlog flush, lost-link check. True when the link just went lost."""
@@ -501,76 +456,5 @@ class GcsLink:
 
     def publish_estimates(self, values: Mapping[str, float], force: bool = False) -> bool:
         """NAMED_VALUE_FLOAT per entry (name <= 10 ASCII chars; NaN = not valid), at most
-        ``publish_hz`` (unless ``force``). Returns True when sent."""
-        now = self._clock()
-        if not force and now < self._next_publish:
-            return False
-        if self.vehicle_address is None:
-            return False
-        self._next_publish = max(self._next_publish + self._publish_period, now)
-        t_ms = int((now - self._t_open) * 1000.0) & 0xFFFFFFFF
-        for name, value in values.items():
-            b = self._names.get(name)
-            if b is None:
-                b = name.encode("ascii")
-                if not 0 < len(b) <= NAME_MAX_CHARS:
-                    raise ValueError(f"NAMED_VALUE_FLOAT name {name!r}: 1..{NAME_MAX_CHARS} chars")
-                self._names[name] = b
-            if self.mav.signing.sign_outgoing:
-                self._send(self.mav.named_value_float_encode(t_ms, b, float(value)))
-            else:   # = named_value_float_encode(t_ms, b, value).pack(mav), struct-packed
-                fr = _NAMED_VALUE_FLOAT
-                self._send_frame(fr.frame(self.mav, fr.pack_payload(t_ms, float(value), b)))
-        return True
-
-    # --- commands --------------------------------------------------------------------------
-    def command_long(self, command: int, params=(), timeout_s: float | None = None,
-                     retries: int | None = None) -> int:
-        """Send COMMAND_LONG to 1/1 and wait for its COMMAND_ACK; resend (confirmation + 1)
-        after each timeout. Returns the MAV_RESULT; CommandError(result=None) if no ACK.
-        Telemetry arriving meanwhile is queued for the next poll(), not lost."""
-        timeout = self.cfg.ack_timeout_s if timeout_s is None else timeout_s
-        tries = 1 + (self.cfg.command_retries if retries is None else retries)
-        acks: list = []
-
-        def sink(m):
-            if type(m) is not tuple and m._header.msgId == _MSG_ID_COMMAND_ACK and m.command == command:
-                acks.append(m)
-            else:
-                self._pending.append(m)
-
-        for attempt in range(tries):
-            self.send_command_long(command, params, attempt)
-            deadline = self._clock() + timeout
-            while True:
-                now = self._clock()
-                self._housekeeping(now)
-                remaining = deadline - now
-                if remaining <= 0.0:
-                    break
-                self._receive(min(remaining, self._next_event(now)), sink)
-                if acks:
-                    return int(acks[-1].result)
-        raise CommandError(f"no COMMAND_ACK for command {command} after {tries} attempt(s) "
-                           f"of {timeout:g} s", None)
-
-    def send_command_long(self, command: int, params=(), confirmation: int = 0) -> None:
-        """Send COMMAND_LONG to 1/1 without waiting; its COMMAND_ACK lands in ``acks[command]`` as the
-        telemetry is polled (for a caller that keeps the loop running meanwhile)."""
-        p = [float(v) for v in params] + [0.0] * (7 - len(params))
-        self._send(self.mav.command_long_encode(VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID,
-                                                command, min(int(confirmation), 255), *p[:7]))
-
-    def _arm_disarm(self, arm: bool, timeout_s, retries) -> None:
-        result = self.command_long(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0,),
-                                   timeout_s, retries)
-        if result != mavlink2.MAV_RESULT_ACCEPTED:
-            raise CommandError(f"{'arm' if arm else 'disarm'} refused: {mav_result_name(result)}", result)
-
-    def arm(self, timeout_s: float | None = None, retries: int | None = None) -> None:
-        """MAV_CMD_COMPONENT_ARM_DISARM param1 = 1; CommandError unless ACCEPTED."""
-        self._arm_disarm(True, timeout_s, retries)
-
-    def disarm(self, timeout_s: float | None = None, retries: int | None = None) -> None:
-        """MAV_CMD_COMPONENT_ARM_DISARM param1 = 0; CommandError unless ACCEPTED."""
-        self._arm_disarm(False, timeout_s, retries)
+        ``publish_hz`` (unless ``force``). Returns True when sent (publish.py)."""
+        return self._publisher.publish(values, force)

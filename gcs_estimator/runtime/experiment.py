@@ -50,10 +50,11 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from gcs_estimator.config.service import ConfigError, ServiceConfig, load_service_config
+from gcs_estimator.config.service import ConfigError, ServiceConfig, load_service_config, signing_key_choice
 from gcs_estimator.config.experiment import (CONFIGS_DIR, FLOWN_BY, ExperimentConfig, load_experiment_config,
                                              scenario_path, with_overrides)
 from gcs_estimator.config.vehicle_file import read_vehicle_file, with_rig_mode
+from gcs_estimator.link.link_signing import signing_from_file
 from gcs_estimator.runtime.experiment_report import (ExperimentResult, comparison_rows, flight_safety,
                                                      read_truth, write_report)
 from gcs_estimator.runtime.progress import ProgressThrottle, _progress_stream
@@ -66,17 +67,6 @@ DEFAULT_VEHICLE = CONFIGS_DIR / "vehicle.toml"
 DEFAULT_SERVICE = CONFIGS_DIR / "service.toml"
 TRUTH_WAIT_S = 15.0
 VEHICLE_MARGIN_S = 60.0     # the vehicle's own --duration-s: the flight + this (a safety stop only)
-
-
-def signing_from_file(key_file):
-    """link.signing.Signing for ``--signing-key FILE``, None without; ConfigError naming the file."""
-    if key_file is None:
-        return None
-    from mavsign.signing import Signing, SigningKeyError, read_key_file
-    try:
-        return Signing(read_key_file(key_file))
-    except SigningKeyError as exc:
-        raise ConfigError(str(exc)) from None
 
 
 def sim_vehicle_command() -> list[str]:
@@ -171,6 +161,9 @@ def run_experiment(name_or_file, out_dir, *, vehicle_config=None, scenario=None,
     out.mkdir(parents=True, exist_ok=True)
     exp, svc, veh_path, scen = prepare(name_or_file, vehicle_config, scenario, duration_s, service_config, out,
                                        flown_by=flown_by)
+    # --signing-key wins over the service config's [link] signing_key_file; the vehicle reads the same file
+    signing_key_file, label = signing_key_choice(signing_key_file, svc)
+    signing = signing_from_file(signing_key_file, label)
     vdir = out / "vehicle"
     vdir.mkdir(parents=True, exist_ok=True)
     truth_file = vdir / "truth.json"
@@ -180,7 +173,7 @@ def run_experiment(name_or_file, out_dir, *, vehicle_config=None, scenario=None,
                       meta={"command": "experiment", "vehicle_config": str(veh_path),
                             "scenario": str(scen) if scen else None, "flown_by": flown_by,
                             "flown": flown_laws(exp), "signing": signing_key_file is not None},
-                      signing=signing_from_file(signing_key_file))
+                      signing=signing)
     port = service.local_address[1]
     args = [*sim_vehicle_command(), "--config", str(veh_path), "--gcs", f"udpout:127.0.0.1:{port}",
             "--lockstep" if lockstep else "--realtime",

@@ -10,6 +10,12 @@ it streams, without commanding it (docs/listen.md).
 
 One vehicle: its outputs in DIR; several: DIR/sysid-N/ each (and DIR/run.log for the session).
 ``--excite AXIS`` (excite.py) is the only way listen ever commands a vehicle.
+
+Signed (``--signing-key FILE``, else the service config's ``[link] signing_key_file``): the listener signs
+what it sends and uses only telemetry signed with the key. A vehicle whose signing does not match (its
+telemetry unsigned, signed with another key, or signed while we have no key) ends the session at once with
+one line while no vehicle has been heard; later, a second vehicle's mismatch is said once, its telemetry
+dropped and counted.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ import numpy as np
 
 from gcs_estimator.config.airframe import load_airframe
 from gcs_estimator.config.service import ConfigError
+from gcs_estimator.link.link_signing import signing_from_file
 from gcs_estimator.link.listen_topics import IMU_KINDS
 from gcs_estimator.link.listener import Listener
 from gcs_estimator.runtime.listen_vehicle import VehicleSession
@@ -47,6 +54,8 @@ class ListenOptions:
     connect_timeout_s: float = 30.0        # s (wall) without any vehicle: give up (exit 1)
     progress_period_s: float = 1.0         # s (wall) between progress lines / published estimates
     quiet: bool = False
+    signing_key_file: str | None = None    # MAVLink 2 signing (link_signing.py); None = unsigned
+    signing_label: str = "--signing-key"   # where the key file was named (for its one-line errors)
 
 
 @dataclass
@@ -71,8 +80,10 @@ class Listen:
         self.sessions: dict[int, VehicleSession] = {}
         self.log: list[str] = []
         self._loop_times: list[float] = []
+        self._mismatch_said: set[int] = set()
+        signing = signing_from_file(opts.signing_key_file, opts.signing_label)
         try:
-            self.listener = Listener(opts.connect, tlog_path=self.out / "telemetry.tlog")
+            self.listener = Listener(opts.connect, tlog_path=self.out / "telemetry.tlog", signing=signing)
         except OSError as exc:
             raise ConfigError(f"--connect {opts.connect!r}: {exc.strerror or exc}") from None
         except ValueError as exc:
@@ -125,7 +136,8 @@ class Listen:
         o, lst = self.opts, self.listener
         h, p = lst.local_address
         self.say(f"listen: {o.connect} (bound {h}:{p}), airframe {o.airframe}, output in {self.out}"
-                 + (f", exciting {o.excite}" if o.excite else ", passive (never commands the vehicle)"))
+                 + (f", exciting {o.excite}" if o.excite else ", passive (never commands the vehicle)")
+                 + (", MAVLink 2 signing on" if lst.signing is not None else ""))
         clock = lst.clock
         start = clock()
         next_progress = start + o.progress_period_s
@@ -167,6 +179,13 @@ class Listen:
 
     def _stop_rule(self, now: float, start: float) -> str:
         o = self.opts
+        mismatch = self.listener.signing_mismatch
+        if mismatch is not None and mismatch[1] not in self.sessions and mismatch[1] not in self._mismatch_said:
+            line, sysid = mismatch
+            if not self.sessions:           # nothing authentic heard yet: refuse at once
+                return f"error: SigningError: {line} (system {sysid})"
+            self._mismatch_said.add(sysid)
+            self.say(f"[sys {sysid}] {line}: its telemetry is dropped")
         if not self.sessions:
             if now - start > o.connect_timeout_s:
                 return f"error: no vehicle heard within {o.connect_timeout_s:g} s"
@@ -248,5 +267,15 @@ def main_listen(args) -> int:
                          excite=args.excite, dashboard=args.dashboard, quiet=args.quiet,
                          link_lost_timeout_s=args.link_lost_timeout_s, connect_timeout_s=args.connect_timeout_s,
                          imu_rate_hz=args.imu_rate_hz)
+    opts.signing_key_file, opts.signing_label = _signing_key(args)
     summary = Listen(opts).run()
     return EXIT_OK if summary.status == "stopped" and summary.vehicles else EXIT_FAILED
+
+
+def _signing_key(args) -> tuple[str | None, str]:
+    """--signing-key FILE, else the service config's [link] signing_key_file (its only key listen reads)."""
+    from gcs_estimator.config.load import DEFAULT_SERVICE
+    from gcs_estimator.config.service import load_service_config, signing_key_choice
+    if getattr(args, "signing_key", None) is not None:
+        return args.signing_key, "--signing-key"
+    return signing_key_choice(None, load_service_config(getattr(args, "service_config", None) or DEFAULT_SERVICE))
