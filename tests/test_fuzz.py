@@ -225,7 +225,10 @@ def test_service_receive_path_survives_hostile_frames(signed):
     print(f"\nservice ({'signed' if signed else 'unsigned'}): {stats['frames']} frames in {stats['datagrams']} "
           f"datagrams, {wall:.1f} s; " + ", ".join(f"{k} {v}" for k, v in sorted(stats.items()) if v))
     assert stats["frames"] >= MIN_FRAMES["service"]
-    assert stats["step_accepted"] > 300 and stats["step_out_of_range"] > 30 and stats["step_non_finite"] > 30
+    # (1, 2) of SERVICE_SRCS is another component of the vehicle's system: its frames are rx_other_component,
+    # never steps (measured: 278-342 steps accepted over runs, where 300 was the floor while they counted)
+    assert stats["step_accepted"] > 250 and stats["step_out_of_range"] > 30 and stats["step_non_finite"] > 30
+    assert stats["rx_other_component"] > 100
     assert stats["rx_bad"] > 1000
     if signed:
         assert min(stats["rx_unsigned"], stats["rx_bad_signature"], stats["rx_replayed"]) > 1000

@@ -38,9 +38,9 @@ def test_listen_with_the_config_key_identifies_a_signed_px4_flying_its_chirp(tmp
     """GIVEN the px4 personality started with --signing-key FILE, its pilot signing with the same key, and
     `listen --service-config S` where S is configs/service.toml with `[link] signing_key_file =
     "keys/vehicle.key"` (relative to S's folder; no --signing-key)
-    WHEN the pilot takes off and flies a 12 s roll-rate chirp, and listen is stopped by SIGINT
-    THEN listen's stream requests are all accepted (the vehicle obeyed listen's signed commands), Ixx is valid
-    within 3 %, nothing was lost, the vehicle dropped nothing as unsigned, forged or replayed; listen's stdout
+    WHEN the pilot takes off and flies 12 s roll, pitch and yaw-rate chirps, and listen is stopped by SIGINT
+    THEN listen's stream requests are all accepted (the vehicle obeyed listen's signed commands), the inertia
+    is valid within listen's floors (3, 3, 5 %) and the mass within 1 %, nothing was lost, the vehicle dropped nothing as unsigned, forged or replayed; listen's stdout
     says signing is on; and no output of listen holds the passphrase or the key."""
     kf = _key_file(tmp_path)
     svc = tmp_path / "service.toml"                      # the shipped one, plus the key file
@@ -53,7 +53,8 @@ def test_listen_with_the_config_key_identifies_a_signed_px4_flying_its_chirp(tmp
         with flight(tmp_path / "sim", VEHICLE, port, 4.0, signing_key_file=kf) as f:
             wait_ready(ls)
             f.pilot.take_off(5.0)
-            f.pilot.chirp(7, magnitude=40.0, seconds=12.0)
+            for axis in (7, 8, 9):                          # SID_AXIS: roll, pitch, yaw rate
+                f.pilot.chirp(axis, magnitude=40.0, seconds=12.0)
             f.pilot.hover(1.0)
             ls.send_signal(signal.SIGINT)
             rc = ls.wait(60)
@@ -63,12 +64,16 @@ def test_listen_with_the_config_key_identifies_a_signed_px4_flying_its_chirp(tmp
     assert rc == 0, text
     assert "MAVLink 2 signing on" in text
     doc = json.loads((out / "estimates.json").read_text())
-    ixx = doc["identified"]["inertia_kg_m2"][0]
-    print(f"\nsigned listen: Ixx {ixx['value']:.6f} (truth {truth(VEHICLE)['inertia'][0]}), "
+    ident, tr = doc["identified"], truth(VEHICLE)
+    inertia = [e["value"] for e in ident["inertia_kg_m2"]]
+    print(f"\nsigned listen: inertia {inertia} (truth {list(tr['inertia'])}), mass {ident['mass_kg']['value']}, "
           f"{doc['messages_received']} messages, {doc['messages_lost']} lost")
-    assert ixx["valid"] and rel(ixx["value"], truth(VEHICLE)["inertia"][0]) < 0.03, ixx
+    for j, floor in enumerate((0.03, 0.03, 0.05)):
+        e = ident["inertia_kg_m2"][j]
+        assert e["valid"] and rel(e["value"], tr["inertia"][j]) < floor, (j, e)
+    assert ident["mass_kg"]["valid"] and rel(ident["mass_kg"]["value"], tr["mass"]) < 0.01
     assert doc["stream_requests"] and all(v == "accepted" for v in doc["stream_requests"].values())
-    assert doc["messages_lost"] == 0 and doc["messages_received"] > 5000
+    assert doc["messages_lost"] == 0 and doc["messages_received"] > 20000
     c = _counters(tmp_path / "sim")
     assert c["unsigned"] == c["bad_signature"] == c["replayed"] == 0 and c["commands_accepted"] > 5
     assert json.loads((tmp_path / "sim" / "truth.json").read_text())["signing"] is True
