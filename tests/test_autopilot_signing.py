@@ -21,7 +21,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as m2  # noqa: E402
 
 from mavsign.signing import Signing, key_from_passphrase  # noqa: E402
-from simlab.processes import free_udp_port, read_text, start_sim_vehicle, stop_process  # noqa: E402
+from simlab.processes import free_udp_port, read_text, start_sim_vehicle, stop_process, wait_for  # noqa: E402
 from test_signing_link import assert_no_secret  # noqa: E402
 
 CONFIG = "configs/vehicles/paper_px4.toml"
@@ -236,7 +236,8 @@ def test_signed_udpin_px4_learns_its_peer_only_from_authentic_datagrams(tmp_path
     gcs.peer = attacker.peer = peer
     hb = attacker.mav.heartbeat_encode(m2.MAV_TYPE_GCS, m2.MAV_AUTOPILOT_INVALID, 0, 0, m2.MAV_STATE_ACTIVE)
     try:
-        time.sleep(1.0)                                     # the vehicle is up (no peer: it sends nothing)
+        log = tmp_path / "vehicle" / "vehicle.log"          # up: its socket is bound (no peer: it sends nothing)
+        assert wait_for(lambda: "sim-vehicle: config" in read_text(log), 30.0), read_text(sim.stderr_path)
         attacker.send(attacker.frame(hb))
         attacker.send(attacker.signed(hb))                  # signed with another key
         attacker.poll(1.0)
