@@ -145,9 +145,6 @@ def _autopilot_args_error(cfg: VehicleConfig, args: argparse.Namespace) -> str |
         return None
     if args.sysid is not None and not 1 <= args.sysid <= 254:
         return f"--sysid {args.sysid}: expected a MAVLink system id in 1..254"
-    if args.signing_key is not None:    # not yet: the personalities' link does not sign (docs/autopilot.md)
-        return (f"--signing-key: not supported with [autopilot].kind = \"{cfg.autopilot.kind}\" yet "
-                "(only the contract's link, kind \"none\", signs)")
     if args.lockstep:
         return (f"--lockstep: [autopilot].kind = \"{cfg.autopilot.kind}\" flies itself and waits for "
                 "no command; use --speedup N (0 = as fast as it can)")
@@ -168,6 +165,8 @@ def _make_link(cfg: VehicleConfig, world, endpoint, truth, log, args: argparse.N
                          speedup=1.0 if args.speedup is None else args.speedup)
     if args.sysid is not None:
         link.set_system_id(args.sysid)
+    if signing is not None:
+        link.set_signing(signing)
     return link
 
 
@@ -197,7 +196,7 @@ def _signing(key_file: str | None):
     cannot give a key (pymavlink's dialect is imported only then)."""
     if key_file is None:
         return None
-    from sim_vehicle.link.signing import Signing, SigningKeyError, read_key_file
+    from mavsign.signing import Signing, SigningKeyError, read_key_file
     try:
         return Signing(read_key_file(key_file))
     except SigningKeyError as e:
