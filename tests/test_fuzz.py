@@ -34,11 +34,10 @@ from fuzz_frames import (BATCHES, KEY, VEHICLE_KINDS, VEHICLE_SRCS, VEHICLE_TIME
 from gcs_estimator.config.service import LinkConfig
 from gcs_estimator.link import telemetry as tm
 from gcs_estimator.link.mavlink import GcsLink
-from gcs_estimator.link.signing import Signing as GcsSigning
 from simlab.processes import REPO_ROOT, free_udp_port, start_sim_vehicle, stop_process
 from sim_vehicle.config import load_vehicle_config
+from mavsign.signing import Signing
 from sim_vehicle.link.mavlink import LinkCounters, VehicleLink
-from sim_vehicle.link.signing import Signing
 from sim_vehicle.scenario import Scenario
 from sim_vehicle.world import World
 
@@ -50,7 +49,8 @@ LINK_CFG = LinkConfig(connect="udpin:127.0.0.1:0")
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 _V_SIGNING = ("unsigned", "bad_signature", "replayed", "bad_data")
-_G_OUTCOMES = ("rx_bad", "rx_foreign", "rx_messages", "rx_unsigned", "rx_bad_signature", "rx_replayed", "rx_signed")
+_G_OUTCOMES = ("rx_bad", "rx_foreign", "rx_other_component", "rx_messages", "rx_unsigned", "rx_bad_signature",
+               "rx_replayed", "rx_signed")
 pytestmark = pytest.mark.timeout(300)
 
 _quiet = logging.getLogger("fuzz.vehicle")
@@ -65,6 +65,9 @@ class _Endpoint:
     def send(self, data) -> None:
         if self.sign is not None:
             self.sign(data)
+
+    def authentic(self) -> None:        # a signed link heard an authentic datagram (a udpin peer to learn)
+        pass
 
 
 class _Truth:
@@ -180,7 +183,7 @@ def _service_datagrams(link: GcsLink, addr, sender: Sender, recipes, rng: random
             assert outcomes >= 1, (data, r)
         if r.exact:
             assert outcomes == n, (d, r)
-        passed = d["rx_messages"] + d["rx_foreign"]
+        passed = d["rx_messages"] + d["rx_foreign"] + d["rx_other_component"]
         if signed:
             _passed(r, mode, whole, n, passed)
             if mode == "replay" and whole:
@@ -206,7 +209,7 @@ def test_service_receive_path_survives_hostile_frames(signed):
     @FUZZ
     @given(BATCHES)
     def run(batch):
-        link = GcsLink(LINK_CFG, signing=GcsSigning(KEY) if signed else None)
+        link = GcsLink(LINK_CFG, signing=Signing(KEY) if signed else None)
         rng = random.Random(batch.seed)
         try:
             _service_datagrams(link, sink.getsockname(), Sender(), service_recipes(rng, batch, DATAGRAMS), rng, stats)
@@ -222,7 +225,10 @@ def test_service_receive_path_survives_hostile_frames(signed):
     print(f"\nservice ({'signed' if signed else 'unsigned'}): {stats['frames']} frames in {stats['datagrams']} "
           f"datagrams, {wall:.1f} s; " + ", ".join(f"{k} {v}" for k, v in sorted(stats.items()) if v))
     assert stats["frames"] >= MIN_FRAMES["service"]
-    assert stats["step_accepted"] > 300 and stats["step_out_of_range"] > 30 and stats["step_non_finite"] > 30
+    # (1, 2) of SERVICE_SRCS is another component of the vehicle's system: its frames are rx_other_component,
+    # never steps (measured: 278-342 steps accepted over runs, where 300 was the floor while they counted)
+    assert stats["step_accepted"] > 250 and stats["step_out_of_range"] > 30 and stats["step_non_finite"] > 30
+    assert stats["rx_other_component"] > 100
     assert stats["rx_bad"] > 1000
     if signed:
         assert min(stats["rx_unsigned"], stats["rx_bad_signature"], stats["rx_replayed"]) > 1000

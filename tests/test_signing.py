@@ -1,4 +1,4 @@
-"""MAVLink 2 signing, the pure part (sim_vehicle/link/signing.py = gcs_estimator/link/signing.py).
+"""MAVLink 2 signing, the pure part (mavsign/signing.py, the one module both sides import).
 
 Checked against pymavlink's own signing (MAVLink_message.sign_packet / MAVLink.check_signature) and
 MAVProxy's key derivation, and against the spec's rules: 10 µs ticks since 2015-01-01, one timestamp per
@@ -15,9 +15,7 @@ import pytest
 os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as m2  # noqa: E402
 
-from simlab.processes import REPO_ROOT  # noqa: E402
-from sim_vehicle.link import signing as sg  # noqa: E402
-from gcs_estimator.link import signing as gcs_sg  # noqa: E402
+from mavsign import signing as sg  # noqa: E402
 
 T0 = 1.75e9                      # a wall clock (Unix s) in 2025
 KEY = sg.key_from_passphrase("correct horse battery staple")
@@ -56,12 +54,6 @@ def _frames(mav: m2.MAVLink) -> list[bytes]:
         out.append(m.pack(mav))
         mav.seq = (mav.seq + 1) & 0xFF
     return out
-
-
-def test_the_two_copies_are_the_same_file():
-    a = (REPO_ROOT / "sim_vehicle" / "link" / "signing.py").read_bytes()
-    b = (REPO_ROOT / "gcs_estimator" / "link" / "signing.py").read_bytes()
-    assert a == b, "sim_vehicle/link/signing.py and gcs_estimator/link/signing.py differ: copy one onto the other"
 
 
 def test_key_is_mavproxys_signing_setup_key():
@@ -234,6 +226,22 @@ def test_framing_rejects_match_pymavlinks_framing():
     assert [r for r, _ in rejects] == [sg.BAD_DATA, sg.BAD_DATA, sg.UNSIGNED, sg.BAD_DATA, sg.TRUNCATED]
 
 
+def test_rejections_can_name_each_frames_source():
+    """verify_datagram(sources=True): each rejection carries the frame's system, component and message id
+    (what a link needs to tell a vehicle's telemetry from a ground station's traffic); junk carries -1s."""
+    rx = sg.Signing(KEY, clock=Clock())
+    veh = m2.MAVLink(None, srcSystem=1, srcComponent=2)
+    att = veh.attitude_encode(5, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0).pack(veh)
+    forged = sg.Signing(OTHER, clock=Clock()).sign(_frames(_gcs_mav())[0])
+    kept, rejects = rx.verify_datagram(att + forged + b"junk", sources=True)
+    assert kept == b""
+    assert rejects == ((sg.UNSIGNED, 1, 2, m2.MAVLINK_MSG_ID_ATTITUDE), (sg.BAD_SIGNATURE, 255, 190, 0),
+                       (sg.BAD_DATA, -1, -1, -1))
+    assert rx.verify_datagram(att + forged + b"junk")[1] == ((sg.UNSIGNED, 1), (sg.BAD_SIGNATURE, 255),
+                                                             (sg.BAD_DATA, -1))
+    assert sg.frame_source(att) == (1, 2, m2.MAVLINK_MSG_ID_ATTITUDE)
+
+
 def test_sign_refuses_what_is_not_one_unsigned_frame():
     s = sg.Signing(KEY, clock=Clock())
     f = _frames(_gcs_mav())[0]
@@ -247,4 +255,3 @@ def test_sign_refuses_what_is_not_one_unsigned_frame():
 def test_the_key_is_not_in_repr():
     s = sg.Signing(KEY)
     assert KEY.hex() not in repr(s) and repr(KEY) not in repr(s)
-    assert gcs_sg.Signing is not sg.Signing                           # two packages, two copies
