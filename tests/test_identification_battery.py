@@ -97,6 +97,16 @@ def test_no_battery_and_no_key_is_a_note():
     assert any(n.startswith("no battery voltage in the telemetry: the thrust is not corrected") for n in r.notes)
 
 
+def test_applied_outputs_carry_the_battery_already():
+    from gcs_estimator.identification import battery
+
+    for v in (None, np.full(100, 12.2)):
+        b = battery.stats(v, np.ones(100, bool), 12.6, False, "SYS_STATUS voltage_battery", applied=True)
+        assert battery.scale_caveat(b) == ("", "", "")
+    b = battery.stats(np.full(100, 12.2), np.ones(100, bool), None, False, "SYS_STATUS voltage_battery")
+    assert "thrust_voltage_v" in battery.scale_caveat(b)[0]
+
+
 def test_live_identifier_with_a_10_hz_voltage_equals_the_batch_pipeline(flight):
     t, volt = flight.t_s, flight.voltage_v
     t10, v10 = t[::25], volt[::25]

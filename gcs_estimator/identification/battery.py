@@ -28,7 +28,9 @@ the flight shows of the battery decides the validity (:func:`scale_caveat`):
   scale and stays valid; the identified max thrust is the flight's, at its voltage. Nothing is corrected:
   a vehicle whose thrust does not follow its battery (a simulator's, an ESC that compensates) would be
   corrected wrongly — only the airframe can say that it does;
-- neither: nothing is known of a battery (a bench supply, a simulator without one): a note says so.
+- neither: nothing is known of a battery (a bench supply, a simulator without one): a note says so;
+- applied outputs (``actuator_feedback = "applied"``) are the thrust the motors make, the battery's share
+  already in them: nothing to correct or to say.
 
 Pure: arrays in, figures out.
 """
@@ -49,10 +51,11 @@ def supply_scale(voltage_v: np.ndarray, ref_v: float) -> np.ndarray:
 
 
 def stats(voltage_v: np.ndarray | None, airborne: np.ndarray | None, ref_v: float | None, corrected: bool,
-          source: str = "") -> dict:
-    """The ``battery`` diagnostics: whether a voltage was heard, at rest and airborne, and the thrust factor."""
+          source: str = "", applied: bool = False) -> dict:
+    """The ``battery`` diagnostics: whether a voltage was heard, at rest and airborne, and the thrust factor.
+    ``applied``: the outputs are the thrust applied, the battery's share already in them."""
     out = {"voltage": voltage_v is not None and np.size(voltage_v) > 0, "thrust_voltage_v": ref_v,
-           "corrected": bool(corrected), "source": source}
+           "corrected": bool(corrected), "source": source, "applied": bool(applied)}
     if not out["voltage"]:
         return out
     v = np.asarray(voltage_v, dtype=float)
@@ -67,7 +70,7 @@ def stats(voltage_v: np.ndarray | None, airborne: np.ndarray | None, ref_v: floa
 def scale_caveat(b: dict | None) -> tuple[str, str, str]:
     """(why the figures scaled by a given max thrust are not valid, why an identified max thrust is not valid,
     a note) from the ``battery`` diagnostics (:func:`stats`)."""
-    if not b:
+    if not b or b.get("applied"):
         return "", "", ""
     ref = b.get("thrust_voltage_v")
     if b.get("corrected"):
@@ -98,7 +101,7 @@ class LiveBattery:
     KEEP_EVERY = 10          # grid samples per voltage sample kept for the statistics
 
     def __init__(self, ref_v: float | None, commanded: bool) -> None:
-        self.ref_v, self.corrects = ref_v, ref_v is not None and commanded
+        self.ref_v, self.corrects, self.applied = ref_v, ref_v is not None and commanded, not commanded
         self.v: list[np.ndarray] = []
         self.air: list[np.ndarray] = []
 
@@ -113,4 +116,4 @@ class LiveBattery:
         heard = bool(self.v)
         v = np.concatenate(self.v) if heard else None
         air = np.concatenate(self.air) if heard else None
-        return stats(v, air, self.ref_v, self.corrects and heard, source)
+        return stats(v, air, self.ref_v, self.corrects and heard, source, self.applied)

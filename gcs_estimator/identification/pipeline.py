@@ -128,7 +128,7 @@ def _diagnostics(data: FlightData, af: Airframe, prep: Prepared, g_rot: BlockGra
     airborne = int(prep.airborne.sum())
     diag = diagnostics_from(g_rot, sigma, data.dt_s, airborne, int((prep.saturated & prep.airborne).sum()), opts)
     diag["battery"] = bat.stats(data.voltage_v, prep.airborne, af.motor.thrust_voltage_v, prep.supply is not None,
-                                data.voltage_source)
+                                data.voltage_source, af.motor.actuator_feedback == "applied")
     return diag
 
 
