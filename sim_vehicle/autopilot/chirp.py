@@ -1,9 +1,10 @@
 """The identification chirp of ArduCopter's SystemID mode, and its SID_* parameters.
 
-Source: ArduPilot's libraries/AP_Math/chirp.cpp (class Chirp) and ArduCopter/mode_systemid.cpp, as
-we know them from ArduPilot's source and the "System Identification Mode" page of the Copter
-documentation; neither is shipped with pymavlink (its ardupilotmega dialect only names the mode,
-COPTER_MODE_SYSTEMID = 25), so the names and defaults below could not be checked locally.
+Source: ArduPilot's ArduCopter/mode_systemid.cpp (its SID_* parameter table and ``waveform()``) and
+the "System ID Mode Operation" page of the Copter documentation. The names, defaults, ranges, the
+SID_AXIS values and the waveform below were checked against mode_systemid.cpp. One difference, kept
+on purpose: ArduCopter injects the chirp SYSTEM_ID_DELAY = 1 s after the mode change; this one
+starts at the mode change.
 
 An exponential (logarithmic) sine sweep from ω_min = 2π SID_F_START_HZ to ω_max = 2π SID_F_STOP_HZ,
 after ``const_freq = 2 / SID_F_START_HZ`` seconds at ω_min (mode_systemid.cpp), windowed by a
