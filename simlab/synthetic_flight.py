@@ -2,7 +2,8 @@
 constant disturbance torque, first-order motor lag on the command, a quadratic thrust curve, a rate
 controller flying chirps on each axis, and noisy, biased gyro and accelerometer at 250 Hz. Optionally a
 battery (:class:`SagBattery`) whose voltage sags with the thrust and drains with time, the thrust scaled by
-(V / V_full)² as an ESC on a battery gives it (gcs_estimator/identification/battery.py), the voltage logged.
+(V / V_full)² as an ESC on a battery gives it (gcs_estimator/identification/battery.py), the voltage logged;
+and optionally ESC telemetry (:class:`EscTelemetry`): rotor speed samples, noisy and slow, on the IMU clock.
 
 Independent of both packages' physics (its own RK4 on ω and the motor states). Timing: at t_k the gyro
 and accelerometer are sampled, the controller computes the command u_k, which is held over
@@ -10,13 +11,15 @@ and accelerometer are sampled, the controller computes the command u_k, which is
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from gcs_estimator.config.airframe import Airframe, MotorSpec
-from gcs_estimator.identification.dataset import FlightData
+from gcs_estimator.identification.dataset import FlightData, rotor_on_grid
+from gcs_estimator.identification.resample import Series
 from gcs_estimator.identification.motor import command_for_thrust, thrust_fraction
 
 G = 9.80665
@@ -32,6 +35,27 @@ class SagBattery:
 
     def voltage(self, t_s: float, total_thrust_n: float) -> float:
         return self.v_full - self.sag_v_per_n * total_thrust_n - self.drain_v_per_s * t_s
+
+
+@dataclass(frozen=True)
+class EscTelemetry:
+    """Rotor speed samples ω = max_rpm·√(T / T_max) (the simulator's law, sim_vehicle/physics/actuators.py) at
+    ``rate_hz``, white noise ``noise_rpm``, stamped ``stamp_delay_s`` after they were measured."""
+    rate_hz: float = 25.0
+    noise_rpm: float = 50.0
+    max_rpm: float = 10_000.0
+    stamp_delay_s: float = 0.0
+
+    def k(self, max_thrust_n: float) -> float:
+        """N/rpm², thrust = k·ω²."""
+        return max_thrust_n / self.max_rpm ** 2
+
+    def on_grid(self, t: np.ndarray, thrust_n: np.ndarray, max_thrust_n: float, rng) -> tuple:
+        """(rpm (N, 4), valid (N,)) on the IMU clock ``t`` from the true thrusts (N, 4) at t."""
+        idx = np.flatnonzero(np.diff(np.floor(t * self.rate_hz + 1e-9), prepend=-1.0) > 0)   # a sample when due
+        w = self.max_rpm * np.sqrt(np.maximum(thrust_n[idx], 0.0) / max_thrust_n)
+        w = np.maximum(w + self.noise_rpm * rng.standard_normal(w.shape), 0.0)
+        return rotor_on_grid(Series(t[idx] + self.stamp_delay_s, w), t)
 
 
 @dataclass(frozen=True)
@@ -61,6 +85,13 @@ class Vehicle:
                         motor=motor, max_thrust_per_motor_n=self.max_thrust_n if max_thrust else None,
                         mass_kg=self.mass_kg if mass else None, source="synthetic")
 
+    def rpm_airframe(self, k: float | None, mass: bool = False, delay_s: float | None = None) -> Airframe:
+        """``[motor] model = "rpm"``: k (N/rpm²) given or not, the mass given or not; ``delay_s``: the telemetry's
+        lag given (time_constant_s), else identified."""
+        af = self.airframe(mass=mass, max_thrust=False)
+        motor = MotorSpec(command="normalized", model="rpm", thrust_per_rpm2=k, time_constant_s=delay_s)
+        return dataclasses.replace(af, motor=motor)
+
 
 def _chirp_phase(t: np.ndarray, f0: float, f1: float, T: float) -> tuple[np.ndarray, np.ndarray]:
     """Exponential chirp f0 → f1 over T: (phase rad, instantaneous frequency Hz)."""
@@ -85,7 +116,7 @@ def rate_reference(t: float, excite: bool, seg_s: float = 12.0, start_s: float =
 
 def simulate(seed: int, vehicle: Vehicle = Vehicle(), duration_s: float = 42.0, rate_hz: float = 250.0,
              substeps: int = 2, excite: bool = True, gyro_noise: float = 0.003, accel_noise: float = 0.05,
-             vertical_amp: float = 0.1, applied: bool = False) -> FlightData:
+             vertical_amp: float = 0.1, applied: bool = False, esc: EscTelemetry | None = None) -> FlightData:
     """Fly the chirps (or hover, ``excite=False``) and return the log on the IMU clock."""
     rng = np.random.default_rng(seed)
     v = vehicle
@@ -119,7 +150,7 @@ def simulate(seed: int, vehicle: Vehicle = Vehicle(), duration_s: float = 42.0, 
     x = np.full(4, float(command_for_thrust(np.array([f_hover]), v.thrust_curve)[0]))
     t = np.arange(n) * dt
     gyro, accel, cmd = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 4))
-    bat, volt = v.battery, np.zeros(n)
+    bat, volt, thrusts = v.battery, np.zeros(n), np.zeros((n, 4))
     for k in range(n):
         thrust_now = v.max_thrust_n * thrust_fraction(x, v.thrust_curve)
         supply = 1.0
@@ -128,6 +159,7 @@ def simulate(seed: int, vehicle: Vehicle = Vehicle(), duration_s: float = 42.0, 
             supply = (vk / bat.v_full) ** 2
             thrust_now = thrust_now * supply
             volt[k] = vk + bat.noise_v * rng.standard_normal()
+        thrusts[k] = thrust_now
         gyro[k] = w + gyro_bias + gyro_noise * rng.standard_normal(3)
         accel[k] = np.array([0.0, 0.0, -thrust_now.sum() / v.mass_kg]) + accel_bias + accel_noise * rng.standard_normal(3)
         ref = rate_reference(t[k], excite)
@@ -146,6 +178,8 @@ def simulate(seed: int, vehicle: Vehicle = Vehicle(), duration_s: float = 42.0, 
             w = w + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
             x = x + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
     ones = np.ones(n, dtype=bool)
+    rpm, rpm_ok = esc.on_grid(t, thrusts, v.max_thrust_n, np.random.default_rng(seed + 1000)) if esc else (None, None)
     return FlightData(t_s=t, dt_s=dt, gyro_rad_s=gyro, accel_m_s2=accel, imu_ok=ones, outputs=cmd, outputs_ok=ones,
                       height_m=np.full(n, 1.0), height_ok=ones, attitude_rad=None,
-                      voltage_v=volt if bat is not None else None, voltage_source="synthetic" if bat is not None else "")
+                      voltage_v=volt if bat is not None else None, voltage_source="synthetic" if bat is not None else "",
+                      rotor_rpm=rpm, rotor_ok=rpm_ok, rotor_source="synthetic ESC" if esc else "")

@@ -26,6 +26,10 @@ ACTUATOR_OUTPUT_STATUS actuator[0..], ULog actuator_motors control[0..], DataFla
                                         # what it asked for: the motor lag lies between them and the
                                         # thrust) | "applied" (the thrust each motor applies, as our
                                         # simulator's contract reports it: no lag to identify)
+    model = "curve"                     # ours, optional: "curve" | "rpm" (thrust = k·ω² of the ESC telemetry's
+                                        # rotor speed; thrust_curve and thrust_voltage_v then do not apply)
+    thrust_per_rpm2 = 6.4e-8            # ours, optional (model = "rpm"): N/rpm², k; identified when absent
+                                        # and the mass is given
 
 Declared with the schema kit (confschema; every key in docs/configuration.md): an unknown section or
 key, a wrong type or a value out of range is a :class:`~confschema.ConfigError`, one line naming the file,
@@ -46,6 +50,7 @@ from confschema import ConfigError, choice, int_options, number, numbers, parse,
 
 COMMANDS = ("pwm", "normalized")
 FEEDBACKS = ("commanded", "applied")
+MODELS = ("curve", "rpm")
 MAX_ROTORS = 16
 _SUM_TOL = 1e-3          # c0 + c1 + c2 = 1 to this (a hand-written curve)
 
@@ -74,9 +79,9 @@ class MotorSpec:
     """The motor model: command -> thrust (and its lag)."""
     command: str = choice("what the outputs carry: PWM µs (SERVO_OUTPUT_RAW, ULog actuator_outputs, DataFlash "
                           "RCOU) or 0..1 (ACTUATOR_OUTPUT_STATUS, ULog actuator_motors)", COMMANDS)
-    thrust_curve: tuple[float, float, float] = numbers(
+    thrust_curve: tuple[float, float, float] | None = numbers(
         "", "thrust / max thrust = c0 + c1·x + c2·x², x = normalized command; c0 + c1 + c2 = 1, c0 in [0, 1), "
-        "non-decreasing on [0, 1]", ge=-10, le=10)
+        "non-decreasing on [0, 1] (required with model = \"curve\")", default=None, ge=-10, le=10)
     pwm_min_us: float | None = number("µs", "command 0 (required with command = \"pwm\")", default=None,
                                       ge=0, le=3000)
     pwm_max_us: float | None = number("µs", "command 1, above pwm_min_us (required with command = \"pwm\")",
@@ -91,6 +96,13 @@ class MotorSpec:
         "ours: \"commanded\" (the outputs are what the vehicle asked for; the motor lag lies between them and "
         "the thrust) | \"applied\" (each motor's applied thrust, as our simulator's contract reports it)",
         FEEDBACKS, default="commanded")
+    model: str = choice(
+        "ours: \"curve\" (thrust from the command through the motor lag and the thrust curve) | \"rpm\" (thrust "
+        "per motor k·ω² from the ESC telemetry's rotor speed: no motor lag, no battery share to model)", MODELS,
+        default="curve")
+    thrust_per_rpm2: float | None = number(
+        "N/rpm²", "ours: k of thrust = k·ω² (model = \"rpm\", ω in rpm); identified when absent and the mass is "
+        "given", default=None, gt=0, le=1e-3)
 
 
 @dataclass(frozen=True)
@@ -129,7 +141,16 @@ def _check_motor(source: str, m: MotorSpec) -> None:
                 raise ConfigError(f"{w} missing key {k!r} (required with command = 'pwm')")
     if m.pwm_min_us is not None and m.pwm_max_us is not None and m.pwm_max_us <= m.pwm_min_us:
         raise ConfigError(f"{w} pwm_max_us = {m.pwm_max_us:g}: must be above pwm_min_us = {m.pwm_min_us:g}")
+    if m.model == "rpm":
+        if m.thrust_curve is not None or m.thrust_voltage_v is not None:
+            raise ConfigError(f"{w} model = 'rpm': thrust_curve and thrust_voltage_v do not apply (the thrust is "
+                              "k·ω² of the measured rotor speed)")
+        return
+    if m.thrust_per_rpm2 is not None:
+        raise ConfigError(f"{w} thrust_per_rpm2 = {m.thrust_per_rpm2:g}: applies only with model = 'rpm'")
     c = m.thrust_curve
+    if c is None:
+        raise ConfigError(f"{w} missing key 'thrust_curve' (required with model = 'curve')")
     curve = f"{w} thrust_curve = {list(c)!r}"
     if abs(sum(c) - 1.0) > _SUM_TOL:
         raise ConfigError(f"{curve}: c0 + c1 + c2 = {sum(c):g}, must be 1 (max thrust is the thrust at x = 1)")
@@ -147,6 +168,9 @@ def parse_airframe(data: Mapping[str, Any], source: str = "<airframe>") -> Airfr
         raise ConfigError(f"{source}: [airframe] rotor_yaw_sign = {list(sec.rotor_yaw_sign)!r}: expected "
                           f"{len(sec.rotor_positions_m)} values (one per rotor of rotor_positions_m), each 1 or -1")
     _check_motor(source, f.motor)
+    if f.motor.model == "rpm" and sec.max_thrust_per_motor_n is not None:
+        raise ConfigError(f"{source}: [airframe] max_thrust_per_motor_n = {sec.max_thrust_per_motor_n:g}: does not "
+                          "apply with [motor] model = 'rpm' (the thrust scale is thrust_per_rpm2)")
     af = Airframe(**{k.name: getattr(sec, k.name) for k in dataclasses.fields(AirframeSection)},
                   motor=f.motor, source=source)
     # thrust + three torques must be independent, else an axis cannot be excited (or identified) alone

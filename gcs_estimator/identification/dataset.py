@@ -4,7 +4,8 @@ the IMU clock (:class:`FlightData`: one uniform grid, every signal resampled, a 
 Frames and units at this boundary: body rates rad/s and specific force m/s² in FRD; attitude
 (roll, pitch, yaw) rad; position NED m (only its down component is used, as height = −(z − z_ground));
 motor outputs in the log's own units (PWM µs or 0..1), one column per output in the vehicle's order;
-battery voltage V (the pack's, under load), interpolated like the rates and held at its ends.
+battery voltage V (the pack's, under load), interpolated like the rates and held at its ends; rotor speed
+rpm per motor (ESC telemetry, 10–50 Hz), interpolated, invalid beyond ``ROTOR_MAX_GAP_PERIODS`` of its period.
 """
 
 from __future__ import annotations
@@ -14,11 +15,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs_estimator.identification.resample import Series, resample, uniform_clock
+from gcs_estimator.identification.resample import Series, median_period_s, resample, uniform_clock
 
 IMU_MAX_GAP_PERIODS = 5.0       # an IMU gap longer than this many periods is a hole, not jitter
 GROUND_WINDOW_S = 1.0           # the height reference: median down-position over the log's first second
 LANDED_IN_AIR = 2               # MAV_LANDED_STATE_IN_AIR
+ROTOR_MAX_GAP_PERIODS = 3.0     # a rotor-speed gap longer than this many of its periods is a hole
 
 
 @dataclass
@@ -33,6 +35,8 @@ class LogTopics:
     voltage: Series | None = None           # values (n, 1): battery voltage V
     landed: Series | None = None            # values (n, 1): MAV_LANDED_STATE (held)
     voltage_source: str = ""                # e.g. "SYS_STATUS voltage_battery"
+    rotor: Series | None = None             # values (n, m): rotor speed rpm per motor (ESC telemetry)
+    rotor_source: str = ""                  # e.g. "RAW_RPM"
     source: str = ""                        # e.g. "ULog sensor_combined, actuator_motors, ..."
     missing: list[str] = field(default_factory=list)   # one line per needed message the log lacks
     notes: list[str] = field(default_factory=list)
@@ -53,6 +57,10 @@ class FlightData:
     voltage_v: np.ndarray | None = None   # (N,) battery voltage, V (filled beyond its span: its end values)
     voltage_source: str = ""
     in_air: np.ndarray | None = None      # (N,) the vehicle's own landed state says IN_AIR (None: not logged)
+    rotor_rpm: np.ndarray | None = None   # (N, m) rotor speed, rpm (ESC telemetry, interpolated)
+    rotor_ok: np.ndarray | None = None
+    rotor_source: str = ""
+    saturated: np.ndarray | None = None   # (N,) set by a view whose outputs are not commands (rotor.thrust_view)
 
     @property
     def n(self) -> int:
@@ -74,6 +82,14 @@ def _on_grid(series: Series | None, grid: np.ndarray) -> tuple[np.ndarray | None
         return None, None
     v, ok = resample(series, grid)
     return _fill(v, ok), ok
+
+
+def rotor_on_grid(rotor: Series | None, grid: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Rotor speed (n, m) rpm on the grid: interpolated, a gap of more than ROTOR_MAX_GAP_PERIODS invalid."""
+    if rotor is None or rotor.t_s.size < 2:
+        return None, None
+    r = rotor.clean()
+    return _on_grid(Series(r.t_s, r.values, r.delay_s, False, ROTOR_MAX_GAP_PERIODS * median_period_s(r.t_s)), grid)
 
 
 def flight_data(topics: LogTopics) -> FlightData | None:
@@ -101,11 +117,12 @@ def flight_data(topics: LogTopics) -> FlightData | None:
     if defined is not None and defined.any():
         state, ok_l = resample(Series(topics.landed.t_s[defined], topics.landed.values[defined], hold=True), grid)
         in_air = ok_l & (state[:, 0] == LANDED_IN_AIR)
+    rpm, rpm_ok = rotor_on_grid(topics.rotor, grid)
     volt = resample(topics.voltage, grid)[0] if topics.voltage is not None and topics.voltage.t_s.size else None
     return FlightData(t_s=grid, dt_s=float(dt), gyro_rad_s=v[:, :3], accel_m_s2=v[:, 3:6], imu_ok=ok,
                       outputs=out, outputs_ok=out_ok, height_m=height, height_ok=height_ok, attitude_rad=att,
                       voltage_v=volt[:, 0] if volt is not None else None, voltage_source=topics.voltage_source,
-                      in_air=in_air)
+                      in_air=in_air, rotor_rpm=rpm, rotor_ok=rpm_ok, rotor_source=topics.rotor_source)
 
 
 def gyro_noise_std(gyro_rad_s: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -21,6 +21,7 @@ import numpy as np
 from gcs_estimator.config.airframe import Airframe
 from gcs_estimator.identification import battery as bat
 from gcs_estimator.identification import results as R
+from gcs_estimator.identification import rotor
 from gcs_estimator.identification.dataset import FlightData, gyro_noise_std
 from gcs_estimator.identification.filters import LowPass, guard_rows
 from gcs_estimator.identification.fits import fit_rotational, fit_translational, tau_grid
@@ -86,7 +87,7 @@ def prepare(data: FlightData, af: Airframe, opts: IdentifyOptions) -> Prepared:
     x = normalized_command(data.outputs[:, :af.n_rotors], af.motor)
     f_sum = thrust_fraction(x, af.motor.thrust_curve).sum(axis=1)
     air = airborne_mask(data, f_sum, opts)
-    sat = saturated(x)
+    sat = saturated(x) if data.saturated is None else data.saturated
     good = data.imu_ok & data.outputs_ok & air & ~sat
     applied = af.motor.actuator_feedback == "applied"
     if applied or af.motor.time_constant_s is not None:
@@ -159,6 +160,18 @@ def diagnostics_from(g_rot: BlockGrams, sigma: np.ndarray, dt_s: float, airborne
 
 def identify(data: FlightData, af: Airframe, opts: IdentifyOptions = IdentifyOptions(),
              progress: Callable[[float], None] | None = None) -> R.IdentificationResult:
+    if rotor.uses_rpm(af):
+        missing = rotor.missing_reason(data, af)
+        if missing:
+            return rotor.to_rpm_result(_assemble(af, opts, None, None, {"imu_rate_hz": 1.0 / data.dt_s},
+                                                 f"{missing}: cannot identify", missing), af, data.rotor_source)
+        view, af_view = rotor.thrust_view(data, af)
+        return rotor.to_rpm_result(_identify(view, af_view, opts, progress), af, data.rotor_source)
+    return _identify(data, af, opts, progress)
+
+
+def _identify(data: FlightData, af: Airframe, opts: IdentifyOptions,
+              progress: Callable[[float], None] | None) -> R.IdentificationResult:
     missing = _missing_outputs_reason(data, af)
     if missing:
         return _assemble(af, opts, None, None, {"imu_rate_hz": 1.0 / data.dt_s}, f"{missing}: cannot identify", missing)
@@ -235,6 +248,10 @@ def fit_traces(data: FlightData, af: Airframe, res: R.IdentificationResult,
     """Per interval: the filtered torque the identified model needs (I ω̇ + ω×Iω + Dω, per T_max) and the
     filtered torque the outputs gave (B f(τ)), and the same for the lift. Empty without a rotational fit."""
     rot = res.rotational
+    if rotor.uses_rpm(af):
+        if rot is None or rotor.missing_reason(data, af):
+            return {}
+        data, af = rotor.thrust_view(data, af)
     if rot is None or data.outputs is None:
         return {}
     prep = prepare(data, af, opts)

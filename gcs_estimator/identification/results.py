@@ -62,6 +62,7 @@ class IdentificationResult:
     notes: list[str] = field(default_factory=list)
     rotational: object | None = None       # fits.RotationalFit
     translational: object | None = None    # fits.TranslationalFit
+    thrust_per_rpm2: Estimate | None = None   # N/rpm², k of the rpm motor model (rotor.py); None: the curve model
 
 
 def _scaled(ratio: Estimate, scale: Estimate, unit: str) -> Estimate:
