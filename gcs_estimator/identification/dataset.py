@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from gcs_estimator.identification.resample import Series, median_period_s, resample, uniform_clock
 
@@ -89,7 +90,12 @@ def rotor_on_grid(rotor: Series | None, grid: np.ndarray) -> tuple[np.ndarray | 
     if rotor is None or rotor.t_s.size < 2:
         return None, None
     r = rotor.clean()
-    return _on_grid(Series(r.t_s, r.values, r.delay_s, False, ROTOR_MAX_GAP_PERIODS * median_period_s(r.t_s)), grid)
+    v, ok = _on_grid(Series(r.t_s, r.values, r.delay_s, False, ROTOR_MAX_GAP_PERIODS * median_period_s(r.t_s)), grid)
+    if r.t_s.size >= 4:      # a cubic spline through the samples: linear interpolation's sinc² loses 8 % at 4 Hz
+        t = r.t_s - r.delay_s
+        inside = (grid >= t[0]) & (grid <= t[-1])
+        v[inside] = CubicSpline(t, r.values, axis=0)(grid[inside])
+    return v, ok
 
 
 def flight_data(topics: LogTopics) -> FlightData | None:

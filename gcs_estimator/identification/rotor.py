@@ -53,7 +53,7 @@ def thrust_view(data: FlightData, af: Airframe) -> tuple[FlightData, Airframe]:
         sat = saturated(normalized_command(data.outputs[:, :n], af.motor))
     k = af.motor.thrust_per_rpm2
     motor = dataclasses.replace(af.motor, command="normalized", thrust_curve=LINEAR, thrust_voltage_v=None,
-                                actuator_feedback="commanded")
+                                actuator_feedback="applied", time_constant_s=None)
     view = dataclasses.replace(af, motor=motor, max_thrust_per_motor_n=None if k is None else k * RPM_REF ** 2)
     return dataclasses.replace(data, outputs=x, outputs_ok=ok, saturated=sat, voltage_v=None), view
 
