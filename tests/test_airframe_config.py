@@ -36,7 +36,10 @@ def _parse(text: str):
 def test_shipped_airframes_load(path):
     af = load_airframe(path)
     assert af.n_rotors == 4 and len(af.rotor_yaw_sign) == 4
-    assert abs(sum(af.motor.thrust_curve) - 1.0) < 1e-9
+    if af.motor.model == "rpm":
+        assert af.motor.thrust_curve is None and af.motor.thrust_per_rpm2 > 0
+    else:
+        assert abs(sum(af.motor.thrust_curve) - 1.0) < 1e-9
 
 
 def test_contract_example_loads_with_its_values():
