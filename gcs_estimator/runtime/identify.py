@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from gcs_estimator.config.airframe import load_airframe
+from gcs_estimator.config.airframe import load_airframe, require_readable_motor_model
 from gcs_estimator.config.service import ConfigError
 from gcs_estimator.identification.dataset import flight_data
 from gcs_estimator.identification.pipeline import IdentifyOptions, fit_traces, identify, prepare
@@ -68,6 +68,7 @@ def run_identify(log: str | Path, airframe: str | Path, out_dir: str | Path, pro
     """The whole command; returns the IdentificationResult. ConfigError on unusable input."""
     t_begin = time.perf_counter()
     af = load_airframe(airframe)
+    require_readable_motor_model(af, airframe)
     try:
         topics = read_log(log, af.motor.command, af.n_rotors)
     except LogError as exc:
