@@ -7,14 +7,20 @@ A run is a plain dict (JSON- and Parquet-friendly) of :data:`PARAM_DEFAULTS` key
     estimator         who flies the loop being identified: "paper" (the paper's gradient law, ours
                       passive on the same flight) | "ours" (the lag-aware identifier) — see
                       :func:`estimator_overrides`
-    mode              "active" (the service flies the excitation); "listen" is not available yet
+    mode              "active" (the service flies the excitation) | "listen" (the vehicle flies itself under
+                      an autopilot personality through its SystemID chirps, listen's pipeline identifies it:
+                      listen_setup.py; ``experiment`` is then ``"systemid_chirps"``, ``estimator`` "ours")
+    autopilot         listen only: None (the vehicle file's own [autopilot], else the personality
+                      simlab/realistic.py tunes for it) | "px4" | "ardupilot"
+    chirp_s           listen only: s per SystemID chirp (SID_T_REC; None: 12 s)
     seed              the vehicle's noise seed (``sim-vehicle --seed``)
     mass_scale        × the vehicle file's mass
     inertia_scale     × the vehicle file's inertia (all three axes)
     lag_s             the motor time constant (s); None keeps the vehicle file's
     noise_scale       × every sensor-noise std of the vehicle file (biases unchanged)
-    excitation_scale  × the experiment's excitation amplitude (eq. 22 C1, multi-sine peaks, altitude sine)
-    duration_s        the flight's duration (s); None keeps the experiment's
+    excitation_scale  × the experiment's excitation amplitude (eq. 22 C1, multi-sine peaks, altitude sine);
+                      listen: × the chirps' SID_MAGNITUDE (40 deg/s)
+    duration_s        the flight's duration (s); None keeps the experiment's (active only)
     thrust_expo       None, or the thrust curve's expo e: thrust/max = (1 − e)·x + e·x² (ArduPilot's
                       MOT_THST_EXPO), with the vehicle's [actuators] model switched on
     aero_scale        × every coefficient of the vehicle file's [aerodynamics] section (0: off); None
@@ -43,14 +49,15 @@ from sim_vehicle import config as vcfg
 from sim_vehicle.scenario import Scenario, load_scenario
 
 ESTIMATORS = ("paper", "ours")
-MODES = ("active",)
+MODES = ("active", "listen")
 NOISE_KEYS = ("gyro_noise_rad_s", "accel_noise_m_s2", "attitude_noise_rad", "position_noise_m", "velocity_noise_m_s")
 DEFAULT_SERVICE = CONFIGS_DIR / "service.toml"
 
 PARAM_DEFAULTS: dict = {"experiment": None, "vehicle": "vehicle.toml", "estimator": "ours",
                         "mode": "active", "seed": 0, "mass_scale": 1.0, "inertia_scale": 1.0, "lag_s": None,
                         "noise_scale": 1.0, "excitation_scale": 1.0, "duration_s": None,
-                        "thrust_expo": None, "aero_scale": None, "bias_walk_scale": None, "jitter_s": None}
+                        "thrust_expo": None, "aero_scale": None, "bias_walk_scale": None, "jitter_s": None,
+                        "autopilot": None, "chirp_s": None}
 AERO_SCALED = ("body_drag_n_s2_m2", "rotor_drag_n_s_m", "inflow_n_s_m", "flapping_rad_s_m",
                "flapping_hub_stiffness_n_m_rad")
 WALK_KEYS = ("gyro_bias_walk_rad_s_sqrt_s", "accel_bias_walk_m_s2_sqrt_s")
@@ -169,12 +176,23 @@ def truth_of(vehicle: vcfg.VehicleConfig, scenario: Scenario) -> dict:
             "wind_torque_n_m": [float(x) for x in scenario.wind_torque_n_m]}
 
 
-def build_setup(run: dict, service_config: str | Path | None = None) -> FlightSetup:
-    """Run parameters → :class:`FlightSetup`; ConfigError (one line) on anything invalid."""
+def _vehicle_path(p: dict) -> Path:
+    veh_path = Path(p["vehicle"])
+    return veh_path if veh_path.is_absolute() else CONFIGS_DIR / veh_path
+
+
+def build_setup(run: dict, service_config: str | Path | None = None):
+    """Run parameters → :class:`FlightSetup` (mode "active") or listen_setup.ListenSetup (mode "listen");
+    ConfigError (one line) on anything invalid."""
     p = full_params(run)
     if p["mode"] not in MODES:
-        raise ConfigError(f"mode {p['mode']!r}: only {', '.join(MODES)} is available "
-                          "(\"listen\" needs the passive identification pipeline)")
+        raise ConfigError(f"mode {p['mode']!r}: expected one of {', '.join(MODES)}")
+    if p["mode"] == "listen":
+        from sweeplab.listen_setup import build_listen_setup
+        return build_listen_setup(p, _vehicle_path(p), drawn_vehicle_doc)
+    for k in ("autopilot", "chirp_s"):
+        if p[k] is not None:
+            raise ConfigError(f"{k} = {p[k]!r}: applies to mode \"listen\" only")
     e = str(p["experiment"])
     if e.endswith(".toml") and not Path(e).is_absolute():
         e = str(CONFIGS_DIR / e)          # spec.py keeps files under configs/ relative to it
@@ -184,9 +202,7 @@ def build_setup(run: dict, service_config: str | Path | None = None) -> FlightSe
         ov["experiment.duration_s"] = float(p["duration_s"])
     if ov:
         exp = with_overrides(exp, ov)
-    veh_path = Path(p["vehicle"])
-    if not veh_path.is_absolute():
-        veh_path = CONFIGS_DIR / veh_path
+    veh_path = _vehicle_path(p)
     try:
         base = vcfg.read_toml(veh_path)
         doc = drawn_vehicle_doc(base, p, exp.experiment.rig_mode)

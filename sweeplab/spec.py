@@ -5,7 +5,9 @@
     experiments = ["pitch_inertia", "wind"]     # names (configs/experiments/) or TOML files
     vehicles = ["vehicle.toml", "vehicles/heavy.toml"]   # TOML files: relative to the spec's folder, else configs/
     estimators = ["paper", "ours"]              # who flies the identified loop (setup.py estimator_overrides)
-    modes = ["active"]                          # "listen" is not available yet
+    modes = ["active"]                          # and/or "listen" (the vehicle flies itself; listen identifies)
+    autopilots = ["px4"]                        # listen only: personalities (default: each vehicle's own)
+    chirp_s = 12.0                              # listen only: s per SystemID chirp
     seeds = [0, 1, 2]                           # or {first = 0, count = 20}
     duration_s = 30.0                           # optional: every flight's duration (default: each experiment's)
     max_wall_s = 900.0                          # optional: a flight past this wall time fails (default 1800)
@@ -26,7 +28,10 @@ thrust_expo [0, 1] (thrust/max = (1 − e)·x + e·x², actuator model on), aero
 jitter_s [0, 0.01] (the [clock] timestamp jitter std; 0 = off). Unset axes keep the vehicle's /
 experiment's own values.
 
-Runs = experiments × vehicles × estimators × modes × grid × draws × seeds, each with a ``run_id``: a hash
+Runs = experiments × vehicles × estimators × grid × draws × seeds for mode "active", plus vehicles ×
+autopilots × grid × draws × seeds for mode "listen" (its runs have experiment "systemid_chirps" and
+estimator "ours": no law flies the loop, so "paper" applies to active runs only, and is an error in a spec
+whose only mode is "listen"; ``duration_s`` applies to active runs only). Each run has a ``run_id``: a hash
 of its parameters (so a re-run, or a re-ordered spec, finds the same ids in the result table).
 """
 from __future__ import annotations
@@ -42,13 +47,15 @@ import numpy as np
 
 from gcs_estimator.config.experiment import CONFIGS_DIR, experiment_path
 from gcs_estimator.config.service import ConfigError, read_toml
+from sweeplab.listen_setup import AUTOPILOTS, LISTEN_EXPERIMENT
 from sweeplab.setup import ESTIMATORS, MODES, build_setup
 
 AXES = {"mass_scale": (0.0, 10.0, False), "inertia_scale": (0.0, 10.0, False), "lag_s": (0.0, 1.0, True),
         "noise_scale": (0.0, 100.0, True), "excitation_scale": (0.0, 10.0, False),
         "thrust_expo": (0.0, 1.0, True), "aero_scale": (0.0, 10.0, True), "bias_walk_scale": (0.0, 100.0, True),
         "jitter_s": (0.0, 0.01, True)}
-SWEEP_KEYS = ("name", "experiments", "vehicles", "estimators", "modes", "seeds", "duration_s", "max_wall_s")
+SWEEP_KEYS = ("name", "experiments", "vehicles", "estimators", "modes", "seeds", "duration_s", "max_wall_s",
+              "autopilots", "chirp_s")
 DEFAULT_MAX_WALL_S = 1800.0
 DISTRIBUTIONS = ("uniform", "loguniform", "choice")
 
@@ -81,8 +88,7 @@ def _str_list(path, key, v, allowed=None) -> list[str]:
     if allowed is not None:
         for x in v:
             if x not in allowed:
-                extra = " (\"listen\" needs the passive identification pipeline)" if x == "listen" else ""
-                raise _err(path, f"{key}: {x!r} is not one of {', '.join(allowed)}{extra}")
+                raise _err(path, f"{key}: {x!r} is not one of {', '.join(allowed)}")
     if len(set(v)) != len(v):
         raise _err(path, f"{key} = {v!r} lists a value twice")
     return list(v)
@@ -200,18 +206,15 @@ def load_spec(path: str | Path, validate_runs: bool = True) -> Spec:
     for k in sw:
         if k not in SWEEP_KEYS:
             raise _err(path, f"unknown key [sweep].{k} (allowed: {', '.join(SWEEP_KEYS)})")
-    for k in ("experiments", "vehicles", "seeds"):
+    modes = _str_list(path, "[sweep].modes", sw.get("modes", ["active"]), MODES)
+    for k in ("experiments", "vehicles", "seeds") if "active" in modes else ("vehicles", "seeds"):
         if k not in sw:
             raise _err(path, f"missing required key [sweep].{k}")
     name = sw.get("name", path.stem)
     if not isinstance(name, str) or not name:
         raise _err(path, f"[sweep].name = {name!r} must be a non-empty string")
-    exps = [_experiment(path, e) for e in _str_list(path, "[sweep].experiments", sw["experiments"])]
-    vehicles = [_resolve_file(path, "[sweep].vehicles", v) for v in _str_list(path, "[sweep].vehicles", sw["vehicles"])]
-    estimators = _str_list(path, "[sweep].estimators", sw.get("estimators", ["ours"]), ESTIMATORS)
-    modes = _str_list(path, "[sweep].modes", sw.get("modes", ["active"]), MODES)
+    bases = _mode_bases(path, sw, modes)
     seeds = _seeds(path, sw["seeds"])
-    duration = _num(path, "[sweep].duration_s", sw["duration_s"], 0.0, 1e5, False) if "duration_s" in sw else None
     max_wall = _num(path, "[sweep].max_wall_s", sw.get("max_wall_s", DEFAULT_MAX_WALL_S), 0.0, 1e6, False)
     grid = _grid(path, doc.get("grid", {}))
     draws = _random(path, doc["random"]) if "random" in doc else [{}]
@@ -220,10 +223,8 @@ def load_spec(path: str | Path, validate_runs: bool = True) -> Spec:
         raise _err(path, f"axis {sorted(both)[0]} is in both [grid] and [random]")
     combos = [dict(zip(grid, vals)) for vals in itertools.product(*grid.values())]
     runs, seen = [], set()
-    for e, v, est, mode, g, d in itertools.product(exps, vehicles, estimators, modes, combos, draws):
-        base = {"experiment": e, "vehicle": v, "estimator": est, "mode": mode, **g, **d}
-        if duration is not None:
-            base["duration_s"] = duration
+    for b, g, d in itertools.product(bases, combos, draws):
+        base = {**b, **g, **d}
         if validate_runs:
             try:
                 build_setup({**base, "seed": seeds[0]})
@@ -241,3 +242,35 @@ def load_spec(path: str | Path, validate_runs: bool = True) -> Spec:
 
 def _label(run: dict) -> str:
     return " ".join(f"{k}={Path(str(v)).stem if k in ('experiment', 'vehicle') else v}" for k, v in run.items())
+
+
+def _mode_bases(path: Path, sw: dict, modes: list[str]) -> list[dict]:
+    """The runs' fixed parameters before the axes and seeds: active ones (experiments × vehicles ×
+    estimators) and listen ones (vehicles × autopilots); the keys of one mode in a spec without it are errors."""
+    vehicles = [_resolve_file(path, "[sweep].vehicles", v) for v in _str_list(path, "[sweep].vehicles", sw["vehicles"])]
+    estimators = _str_list(path, "[sweep].estimators", sw.get("estimators", ["ours"]), ESTIMATORS)
+    out: list[dict] = []
+    if "active" in modes:
+        exps = [_experiment(path, e) for e in _str_list(path, "[sweep].experiments", sw["experiments"])]
+        duration = _num(path, "[sweep].duration_s", sw["duration_s"], 0.0, 1e5, False) if "duration_s" in sw else None
+        for e, v, est in itertools.product(exps, vehicles, estimators):
+            out.append({"experiment": e, "vehicle": v, "estimator": est, "mode": "active",
+                        **({} if duration is None else {"duration_s": duration})})
+    else:
+        for k in ("experiments", "duration_s"):
+            if k in sw:
+                raise _err(path, f"[sweep].{k}: applies to mode \"active\" only (listen flies the SystemID chirps)")
+        if "paper" in estimators:
+            raise _err(path, "[sweep].estimators: \"paper\" needs the active loop (mode \"listen\" identifies "
+                             "passively: no law flies it)")
+    if "listen" in modes:
+        kinds = _str_list(path, "[sweep].autopilots", sw["autopilots"], AUTOPILOTS) if "autopilots" in sw else [None]
+        extra = {"chirp_s": _num(path, "[sweep].chirp_s", sw["chirp_s"], 3.0, 60.0)} if "chirp_s" in sw else {}
+        for v, kind in itertools.product(vehicles, kinds):
+            out.append({"experiment": LISTEN_EXPERIMENT, "vehicle": v, "estimator": "ours", "mode": "listen",
+                        **({} if kind is None else {"autopilot": kind}), **extra})
+    else:
+        for k in ("autopilots", "chirp_s"):
+            if k in sw:
+                raise _err(path, f"[sweep].{k}: applies to mode \"listen\" only")
+    return out

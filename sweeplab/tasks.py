@@ -20,7 +20,7 @@ from sweeplab.setup import build_setup, full_params
 
 PARAM_COLUMNS = ("run_id", "experiment", "vehicle", "estimator", "mode", "seed", "mass_scale", "inertia_scale",
                  "lag_s", "noise_scale", "excitation_scale", "duration_s", "thrust_expo", "aero_scale",
-                 "bias_walk_scale", "jitter_s")
+                 "bias_walk_scale", "jitter_s", "autopilot", "chirp_s")
 
 
 def param_columns(run: dict) -> dict:
@@ -38,6 +38,8 @@ def fly_run(run: dict, max_wall_s: float = math.inf, service_config: str | None 
     t0, c0 = time.perf_counter(), time.process_time()
     params = {k: v for k, v in run.items() if k != "run_id"}
     setup = build_setup(params, service_config)
+    if params.get("mode") == "listen":
+        return _fly_listen(run, setup, max_wall_s, t0, c0)
     ref = BatchReference(setup)
     res = fly_inprocess(setup, max_wall_s=max_wall_s, on_step=ref)
     if res.status != "completed":
@@ -51,4 +53,25 @@ def fly_run(run: dict, max_wall_s: float = math.inf, service_config: str | None 
                               res.history, ref.solve(), res.sim_time_s))
     row.update(status="ok", reason="", attempts=1, sim_time_s=res.sim_time_s, flight_wall_s=res.wall_time_s,
                wall_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0, rtf=res.real_time_factor, worker=f"{os.uname().nodename}:{os.getpid()}")
+    return row
+
+
+def _fly_listen(run: dict, setup, max_wall_s: float, t0: float, c0: float) -> dict:
+    """A mode "listen" run (listen_flight.py) → its row (listen_metrics.py)."""
+    from sweeplab.listen_flight import fly_listen
+    from sweeplab.listen_metrics import listen_metrics
+
+    res = fly_listen(setup, max_wall_s=max_wall_s)
+    if res.status != "completed":
+        raise RuntimeError(f"flight {res.status}: {res.reason}")
+    row = param_columns(run)
+    row["lag_s"] = float(setup.vehicle.vehicle.motor_time_constant_s)
+    row["duration_s"] = float(res.sim_time_s)
+    row["chirp_s"] = float(setup.chirp_s)
+    row["mass_kg"] = float(setup.vehicle.vehicle.mass_kg)
+    row["gyro_noise_rad_s"] = float(setup.vehicle.sensors.gyro_noise_rad_s)
+    row.update(listen_metrics(setup, res))
+    row.update(status="ok", reason="", attempts=1, sim_time_s=res.sim_time_s, flight_wall_s=res.wall_time_s,
+               wall_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0, rtf=res.real_time_factor,
+               worker=f"{os.uname().nodename}:{os.getpid()}")
     return row
