@@ -34,6 +34,7 @@ LISTEN_EXPERIMENT = "systemid_chirps"       # the experiment column of a listen 
 LISTEN_REPORT = ("ixx", "iyy", "izz", "mass")
 DEFAULT_CHIRP_S = 12.0                      # s per axis (bench/bench_listen.py, tests/test_listen_e2e.py)
 CHIRP_MAGNITUDE_DEG_S = 40.0                # SID_MAGNITUDE on the rate axes (× excitation_scale)
+MIN_CHIRP_S = 4.0                           # 2 / SID_F_START_HZ (0.5 Hz, simlab/pilot.py SID)
 TAKEOFF_M = 5.0
 _G = 9.80665
 _HOVER_PARAM = {"px4": "MPC_THR_HOVER", "ardupilot": "MOT_THST_HOVER"}
@@ -118,8 +119,9 @@ def build_listen_setup(p: dict, veh_path: Path, drawn_doc) -> ListenSetup:
         raise ConfigError(f"estimator {p['estimator']!r}: mode \"listen\" identifies passively (no law flies "
                           "the loop); listen runs take estimator \"ours\"")
     chirp_s = DEFAULT_CHIRP_S if p["chirp_s"] is None else float(p["chirp_s"])
-    if not 3.0 <= chirp_s <= 60.0:
-        raise ConfigError(f"chirp_s = {chirp_s:g}: out of range [3, 60] s")
+    if not MIN_CHIRP_S < chirp_s <= 60.0:     # the personality refuses SID_T_REC <= 2 / SID_F_START_HZ
+        raise ConfigError(f"chirp_s = {chirp_s:g}: out of range ({MIN_CHIRP_S:g}, 60] s (SID_T_REC must exceed "
+                          "2 / SID_F_START_HZ)")
     mag = CHIRP_MAGNITUDE_DEG_S * float(p["excitation_scale"])
     if mag > 100.0:
         raise ConfigError(f"excitation_scale = {p['excitation_scale']:g}: SID_MAGNITUDE {mag:g} deg/s is over 100")

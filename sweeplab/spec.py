@@ -7,7 +7,7 @@
     estimators = ["paper", "ours"]              # who flies the identified loop (setup.py estimator_overrides)
     modes = ["active"]                          # and/or "listen" (the vehicle flies itself; listen identifies)
     autopilots = ["px4"]                        # listen only: personalities (default: each vehicle's own)
-    chirp_s = 12.0                              # listen only: s per SystemID chirp
+    chirp_s = 12.0                              # listen only: s per SystemID chirp, (4, 60] (default 12)
     seeds = [0, 1, 2]                           # or {first = 0, count = 20}
     duration_s = 30.0                           # optional: every flight's duration (default: each experiment's)
     max_wall_s = 900.0                          # optional: a flight past this wall time fails (default 1800)
@@ -47,7 +47,7 @@ import numpy as np
 
 from gcs_estimator.config.experiment import CONFIGS_DIR, experiment_path
 from gcs_estimator.config.service import ConfigError, read_toml
-from sweeplab.listen_setup import AUTOPILOTS, LISTEN_EXPERIMENT
+from sweeplab.listen_setup import AUTOPILOTS, LISTEN_EXPERIMENT, MIN_CHIRP_S
 from sweeplab.setup import ESTIMATORS, MODES, build_setup
 
 AXES = {"mass_scale": (0.0, 10.0, False), "inertia_scale": (0.0, 10.0, False), "lag_s": (0.0, 1.0, True),
@@ -265,7 +265,7 @@ def _mode_bases(path: Path, sw: dict, modes: list[str]) -> list[dict]:
                              "passively: no law flies it)")
     if "listen" in modes:
         kinds = _str_list(path, "[sweep].autopilots", sw["autopilots"], AUTOPILOTS) if "autopilots" in sw else [None]
-        extra = {"chirp_s": _num(path, "[sweep].chirp_s", sw["chirp_s"], 3.0, 60.0)} if "chirp_s" in sw else {}
+        extra = {"chirp_s": _num(path, "[sweep].chirp_s", sw["chirp_s"], MIN_CHIRP_S, 60.0, False)} if "chirp_s" in sw else {}
         for v, kind in itertools.product(vehicles, kinds):
             out.append({"experiment": LISTEN_EXPERIMENT, "vehicle": v, "estimator": "ours", "mode": "listen",
                         **({} if kind is None else {"autopilot": kind}), **extra})

@@ -106,7 +106,7 @@ def test_sweep_on_an_existing_scheduler_then_the_report_is_redrawn_from_the_tabl
     ('[sweep]\nexperiments = ["wind"]\nvehicles = ["vehicle.toml"]\n', "missing required key [sweep].seeds"),
     ('[sweep]\nexperiments = ["nope"]\nvehicles = ["vehicle.toml"]\nseeds = [0]\n', "unknown experiment 'nope'"),
     ('[sweep]\nexperiments = ["wind"]\nvehicles = ["vehicle.toml"]\nseeds = [0]\nmodes = ["listen"]\n',
-     "'listen' is not one of active"),
+     '[sweep].experiments: applies to mode "active" only'),
     ('[sweep]\nexperiments = ["wind"]\nvehicles = ["vehicle.toml"]\nseeds = [0]\n[grid]\nnoise = [1.0]\n',
      "unknown key [grid].noise"),
     ('[sweep]\nexperiments = ["wind"]\nvehicles = ["vehicle.toml"]\nseeds = [0]\n[grid]\nlag_s = [2.0]\n',
