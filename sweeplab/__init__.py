@@ -6,6 +6,8 @@ imports it except lazily, for ``gcs-estimator sweep``):
 - ``setup``      one flight's configurations from a drawn parameter set (no files)
 - ``inproc``     one flight in one process: the simulator's World behind its own MAVLink link and the
                  service's per-sample pipeline, joined by direct calls instead of UDP (same frames)
+- ``listen_setup``, ``listen_flight``, ``listen_metrics``   mode "listen": the vehicle under its autopilot
+                 personality, a scripted SystemID pilot and listen's pipeline in one process; its row
 - ``reference``  the batch least-squares reference of each flight, on the telemetry the service saw
 - ``metrics``    truth, errors, time to 2 %, the result row
 - ``spec``       SPEC.toml → the list of runs (strict validation, one-line errors)
