@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from gcs_estimator.outputs import plots
+from gcs_estimator.outputs.decimate import Envelope
 from gcs_estimator.outputs.records import COL, STEP_COLUMNS, RowBuffer
 from gcs_estimator.outputs.results import RunResults
 
@@ -96,7 +97,9 @@ def test_empty_timeseries_gives_no_plots(tmp_path):
 
 @pytest.mark.parametrize("n", [1, 4999, 5000, 5001, 12_345, 1_000_000])
 def test_decimation_keeps_at_most_max_points(n):
-    kept = len(range(n)[plots._decimate(n)])
+    t = np.arange(n, dtype=float)
+    env = Envelope.of_arrays(t, {"y": np.sin(t)})
+    kept = len(env.series("y")[0])
     assert 1 <= kept <= plots.MAX_POINTS
     assert kept >= min(n, plots.MAX_POINTS // 2)    # and does not throw away more than needed
 

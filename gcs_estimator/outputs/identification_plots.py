@@ -6,6 +6,9 @@ and the result:
   (specific force up, measured and modelled); rows not used by the fit greyed out;
 - ``identification_lag.png`` — the separable least-squares profile: residual cost against the motor time
   constant, the chosen τ marked.
+
+Long logs are drawn through the min/max envelope of outputs/decimate.py (at most ``MAX_POINTS`` points per
+line, every bucket's extremes kept), as the run plots are.
 """
 
 from __future__ import annotations
@@ -16,35 +19,43 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from gcs_estimator.outputs.decimate import Envelope
+
 DPI = 110
 MAX_POINTS = 6000
 
 
-def _step(n: int) -> int:
-    return max(1, math.ceil(n / MAX_POINTS))
+def _fit_envelope(cols: dict[str, np.ndarray]) -> Envelope:
+    """The drawn series: each fit row where used (else NaN), the outputs' torque where not used."""
+    t = cols["t_s"] - cols["t_s"][0]
+    used = cols.get("used", np.ones_like(t)) > 0.5
+    series = {}
+    for k in "xyz":
+        out, mod = cols[f"output_torque_{k}_per_tmax_m"], cols[f"model_torque_{k}_per_tmax_m"]
+        series[f"out_{k}"], series[f"mod_{k}"] = np.where(used, out, np.nan), np.where(used, mod, np.nan)
+        series[f"unused_{k}"] = np.where(used, np.nan, out)
+    series["lift"] = np.where(used, cols["specific_force_up_m_s2"], np.nan)
+    series["mod_lift"] = np.where(used, cols["model_specific_force_up_m_s2"], np.nan)
+    return Envelope.of_arrays(t, series, max_points=MAX_POINTS)
 
 
 def plot_fit(out_dir: Path, cols: dict[str, np.ndarray]) -> Path | None:
     if "model_torque_x_per_tmax_m" not in cols:
         return None
-    t = cols["t_s"] - cols["t_s"][0]
-    s = slice(None, None, _step(t.size))
-    used = cols.get("used", np.ones_like(t)) > 0.5
+    env = _fit_envelope(cols)
     fig = Figure(figsize=(9.0, 9.0), dpi=DPI, layout="constrained")
     axes = fig.subplots(4, 1, sharex=True)
     fig.suptitle("identification fit (filtered; grey: rows not used)")
     for j, (ax, name) in enumerate(zip(axes[:3], ("roll x", "pitch y", "yaw z"))):
         k = "xyz"[j]
-        out, mod = cols[f"output_torque_{k}_per_tmax_m"], cols[f"model_torque_{k}_per_tmax_m"]
-        ax.plot(t[s], np.where(used, out, np.nan)[s], lw=0.9, label="from the outputs B·f(u)")
-        ax.plot(t[s], np.where(used, mod, np.nan)[s], lw=0.9, ls="--", label="model (I ω̇ + ω×Iω + D ω + b)")
-        ax.plot(t[s], np.where(used, np.nan, out)[s], lw=0.6, color="0.7")
+        ax.plot(*env.series(f"out_{k}"), lw=0.9, label="from the outputs B·f(u)")
+        ax.plot(*env.series(f"mod_{k}"), lw=0.9, ls="--", label="model (I ω̇ + ω×Iω + D ω + b)")
+        ax.plot(*env.series(f"unused_{k}"), lw=0.6, color="0.7")
         ax.set_ylabel(f"{name} torque / T_max (m)")
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=8)
-    lift, mod = cols["specific_force_up_m_s2"], cols["model_specific_force_up_m_s2"]
-    axes[3].plot(t[s], np.where(used, lift, np.nan)[s], lw=0.9, label="measured −f_z")
-    axes[3].plot(t[s], np.where(used, mod, np.nan)[s], lw=0.9, ls="--", label="(T_max/m)·Σ f(u)")
+    axes[3].plot(*env.series("lift"), lw=0.9, label="measured −f_z")
+    axes[3].plot(*env.series("mod_lift"), lw=0.9, ls="--", label="(T_max/m)·Σ f(u)")
     axes[3].set_ylabel("specific force up (m/s²)")
     axes[3].set_xlabel("time since the log's first IMU sample (s)")
     axes[3].legend(loc="upper right", fontsize=8)

@@ -4,6 +4,10 @@ Plotting lives apart from computation: this module reads files (or takes the arr
 returns) and never imports the laws or the service. Matplotlib's Agg canvas, no pyplot (no global state,
 no display needed).
 
+Bounded memory whatever the run's length: the file is read block by block (``iter_timeseries``) into a
+min/max :class:`~gcs_estimator.outputs.decimate.Envelope` of at most ``MAX_POINTS`` points per line, so
+every peak stays visible; a run of up to ``MAX_POINTS`` rows is drawn point for point.
+
 ``make_plots(out_dir, truth)`` writes, where the data exist (a figure whose columns are all NaN is
 skipped):
 
@@ -28,9 +32,12 @@ from typing import Callable
 import numpy as np
 from matplotlib.figure import Figure
 
-from gcs_estimator.outputs.run_files import TIMESERIES_FILE, load_timeseries
+from gcs_estimator.outputs.decimate import MAX_POINTS, Envelope, rows_per_bucket
+from gcs_estimator.outputs.run_files import TIMESERIES_FILE, count_rows, iter_timeseries
 
-MAX_POINTS = 5000     # per drawn series; more only slows the PNG down, not sharpens it
+# estimate column -> its 1-sigma column: the ±2σ band is decimated as its own two series
+BANDS = {"ixx_kg_m2": "ixx_std", "iyy_kg_m2": "iyy_std", "izz_kg_m2": "izz_std", "mass_kg": "mass_std",
+         "wind_x_n_m": "wind_x_std", "wind_y_n_m": "wind_y_std", "wind_z_n_m": "wind_z_std"}
 DPI = 110
 _TRUTH_STYLE = dict(color="k", lw=1.2, ls=":", label="true")
 _DESIRED_STYLE = dict(color="k", lw=0.9, ls="--", label="desired")   # drawn on top of the actual
@@ -41,12 +48,33 @@ class PlotError(RuntimeError):
     """One or more figures failed; the message lists each. The others were still written."""
 
 
-def _decimate(n: int) -> slice:
-    return slice(None, None, max(1, math.ceil(n / MAX_POINTS)))
+def _block_series(block: dict) -> dict[str, np.ndarray]:
+    """The series drawn from a block of rows: every column but t_s, and each estimate's ∓2σ."""
+    out = {c: v for c, v in block.items() if c != "t_s"}
+    for est, std in BANDS.items():
+        if est in block and std in block:
+            out[f"{est}:lo"] = block[est] - 2.0 * block[std]
+            out[f"{est}:hi"] = block[est] + 2.0 * block[std]
+    return out
 
 
-def _has(ts: dict, *cols: str) -> bool:
-    return any(c in ts and np.isfinite(ts[c]).any() for c in cols)
+def envelope_of_file(path: Path, max_points: int = MAX_POINTS) -> Envelope | None:
+    """timeseries.csv read block by block into an Envelope (None when it has no row)."""
+    k = rows_per_bucket(count_rows(path), max_points)
+    env = None
+    for block in iter_timeseries(path):
+        series = _block_series(block)
+        if env is None:
+            env = Envelope(series, k)
+        env.add(block["t_s"], series)
+    return env
+
+
+def _view(ts) -> Envelope:
+    """An Envelope as it is; {column: array} (``load_timeseries``) as its envelope."""
+    if isinstance(ts, Envelope):
+        return ts
+    return Envelope.of_arrays(np.asarray(ts["t_s"], dtype=float), _block_series(ts))
 
 
 def _new_figure(n_rows: int, title: str, height_per_row: float = 2.0) -> tuple[Figure, list]:
@@ -85,12 +113,10 @@ def _mass_truth_steps(m, t_end: float) -> tuple[np.ndarray, np.ndarray]:
     return t, v
 
 
-def _estimate_with_band(ax, t, est, std, label: str, color: str) -> None:
-    s = _decimate(len(t))
-    ax.plot(t[s], est[s], color=color, lw=1.3, label=label)
-    if std is not None and np.isfinite(std).any():
-        lo, hi = est - 2.0 * std, est + 2.0 * std
-        ax.fill_between(t[s], lo[s], hi[s], color=color, alpha=0.2, lw=0, label="±2σ")
+def _estimate_with_band(ax, ts: Envelope, est: str, label: str, color: str) -> None:
+    ax.plot(*ts.series(est), color=color, lw=1.3, label=label)
+    if ts.has(BANDS.get(est, "")) and f"{est}:lo" in ts.names:
+        ax.fill_between(*ts.band(f"{est}:lo", f"{est}:hi"), color=color, alpha=0.2, lw=0, label="±2σ")
 
 
 def _finish(ax, ylabel: str) -> None:
@@ -99,50 +125,49 @@ def _finish(ax, ylabel: str) -> None:
         ax.legend(loc="best", fontsize="small")
 
 
-def plot_attitude(ts: dict, truth: dict | None, path: Path) -> Path | None:
+def plot_attitude(ts: "Envelope | dict", truth: dict | None, path: Path) -> Path | None:
     axes_spec = [("roll φ (deg)", "phi_d_rad", "phi_rad"), ("pitch θ (deg)", "theta_d_rad", "theta_rad"),
                  ("yaw ψ (deg)", "psi_d_rad", "psi_rad")]
-    if not _has(ts, *(c for _, d, a in axes_spec for c in (d, a))):
+    ts = _view(ts)
+    if not ts.has(*(c for _, d, a in axes_spec for c in (d, a))):
         return None
-    t = ts["t_s"]
-    s = _decimate(len(t))
     fig, axes = _new_figure(3, "Attitude tracking")
     for ax, (ylabel, col_d, col_a) in zip(axes, axes_spec):
-        ax.plot(t[s], np.degrees(ts[col_a][s]), color="tab:blue", lw=1.4, label="actual (filtered)")
-        ax.plot(t[s], np.degrees(ts[col_d][s]), **_DESIRED_STYLE)
+        t, a = ts.series(col_a)          # degrees are monotonic in radians: the extremes stay extremes
+        ax.plot(t, np.degrees(a), color="tab:blue", lw=1.4, label="actual (filtered)")
+        t, d = ts.series(col_d)
+        ax.plot(t, np.degrees(d), **_DESIRED_STYLE)
         _finish(ax, ylabel)
     return _save(fig, path)
 
 
-def plot_altitude(ts: dict, truth: dict | None, path: Path) -> Path | None:
-    if not _has(ts, "z_up_d_m", "z_up_m"):
+def plot_altitude(ts: "Envelope | dict", truth: dict | None, path: Path) -> Path | None:
+    ts = _view(ts)
+    if not ts.has("z_up_d_m", "z_up_m"):
         return None
-    t = ts["t_s"]
-    s = _decimate(len(t))
     fig, (ax,) = _new_figure(1, "Altitude tracking", height_per_row=3.0)
-    ax.plot(t[s], ts["z_up_m"][s], color="tab:blue", lw=1.4, label="actual (filtered)")
-    ax.plot(t[s], ts["z_up_d_m"][s], **_DESIRED_STYLE)
+    ax.plot(*ts.series("z_up_m"), color="tab:blue", lw=1.4, label="actual (filtered)")
+    ax.plot(*ts.series("z_up_d_m"), **_DESIRED_STYLE)
     _finish(ax, "altitude z up (m)")
     return _save(fig, path)
 
 
-def plot_inertia(ts: dict, truth: dict | None, path: Path) -> Path | None:
+def plot_inertia(ts: "Envelope | dict", truth: dict | None, path: Path) -> Path | None:
     names = [("Ixx", "ixx"), ("Iyy", "iyy"), ("Izz", "izz")]
-    if not _has(ts, *(f"{c}_kg_m2" for _, c in names), *(f"{c}_paper" for _, c in names)):
+    ts = _view(ts)
+    if not ts.has(*(f"{c}_kg_m2" for _, c in names), *(f"{c}_paper" for _, c in names)):
         return None
-    t = ts["t_s"]
-    s = _decimate(len(t))
     true_i = _truth_vec3(truth, "inertia_kg_m2")
     fig, axes = _new_figure(3, "Inertia estimates")
     for k, (ax, (label, c)) in enumerate(zip(axes, names)):
-        est, std, paper = ts[f"{c}_kg_m2"], ts[f"{c}_std"], ts[f"{c}_paper"]
-        if np.isfinite(est).any():
-            _estimate_with_band(ax, t, est, std, f"{label} estimate", "tab:blue")
-        if np.isfinite(paper).any():
-            ax.plot(t[s], paper[s], **_PAPER_STYLE)
+        est, paper = f"{c}_kg_m2", f"{c}_paper"
+        if ts.has(est):
+            _estimate_with_band(ax, ts, est, f"{label} estimate", "tab:blue")
+        if ts.has(paper):
+            ax.plot(*ts.series(paper), **_PAPER_STYLE)
         if true_i is not None:
             ax.axhline(true_i[k], **_TRUTH_STYLE)
-        if not (np.isfinite(est).any() or np.isfinite(paper).any()):
+        if not (ts.has(est) or ts.has(paper)):
             ax.text(0.5, 0.5, f"{label} not estimated", transform=ax.transAxes, ha="center", va="center")
             if true_i is not None:
                 ax.set_ylim(0.5 * true_i[k], 1.5 * true_i[k])
@@ -150,56 +175,53 @@ def plot_inertia(ts: dict, truth: dict | None, path: Path) -> Path | None:
     return _save(fig, path)
 
 
-def plot_mass(ts: dict, truth: dict | None, path: Path) -> Path | None:
-    if not _has(ts, "mass_kg", "mass_paper"):
+def plot_mass(ts: "Envelope | dict", truth: dict | None, path: Path) -> Path | None:
+    ts = _view(ts)
+    if not ts.has("mass_kg", "mass_paper"):
         return None
-    t = ts["t_s"]
-    s = _decimate(len(t))
     fig, (ax,) = _new_figure(1, "Mass estimate", height_per_row=3.0)
-    if np.isfinite(ts["mass_kg"]).any():
-        _estimate_with_band(ax, t, ts["mass_kg"], ts["mass_std"], "mass estimate", "tab:blue")
-    if np.isfinite(ts["mass_paper"]).any():
-        ax.plot(t[s], ts["mass_paper"][s], **_PAPER_STYLE)
-    if truth and truth.get("mass_kg") is not None and len(t):
-        tt, mm = _mass_truth_steps(truth["mass_kg"], float(np.nanmax(t)))
-        tt = np.clip(tt, float(np.nanmin(t)), None)
+    if ts.has("mass_kg"):
+        _estimate_with_band(ax, ts, "mass_kg", "mass estimate", "tab:blue")
+    if ts.has("mass_paper"):
+        ax.plot(*ts.series("mass_paper"), **_PAPER_STYLE)
+    if truth and truth.get("mass_kg") is not None and ts.n_rows:
+        tt, mm = _mass_truth_steps(truth["mass_kg"], ts.t_max)
+        tt = np.clip(tt, ts.t_min, None)
         ax.step(tt, mm, where="post", **_TRUTH_STYLE)
     _finish(ax, "mass m (kg)")
     return _save(fig, path)
 
 
-def plot_wind(ts: dict, truth: dict | None, path: Path) -> Path | None:
+def plot_wind(ts: "Envelope | dict", truth: dict | None, path: Path) -> Path | None:
     cols = [("x (roll)", "wind_x_n_m"), ("y (pitch)", "wind_y_n_m"), ("z (yaw)", "wind_z_n_m")]
-    if not _has(ts, *(c for _, c in cols)):
+    ts = _view(ts)
+    if not ts.has(*(c for _, c in cols)):
         return None
-    t = ts["t_s"]
     true_w = _truth_vec3(truth, "wind_torque_n_m")
     fig, axes = _new_figure(3, "Wind torque estimate (FRD body axes)")
     for k, (ax, (label, c)) in enumerate(zip(axes, cols)):
-        std = ts.get(c.replace("_n_m", "_std"))      # the estimate's own spread (older runs: absent)
-        _estimate_with_band(ax, t, ts[c], std, "estimate", "tab:blue")
+        _estimate_with_band(ax, ts, c, "estimate", "tab:blue")   # the band where the run has the std
         if true_w is not None:
             ax.axhline(true_w[k], **_TRUTH_STYLE)
         _finish(ax, f"τ_wind {label} (N·m)")
     return _save(fig, path)
 
 
-def plot_motors(ts: dict, truth: dict | None, path: Path) -> Path | None:
+def plot_motors(ts: "Envelope | dict", truth: dict | None, path: Path) -> Path | None:
     applied = [f"motor{i}_frac" for i in range(1, 5)]
     commanded = [f"cmd{i}_frac" for i in range(1, 5)]
-    if not _has(ts, *applied, *commanded):
+    ts = _view(ts)
+    if not ts.has(*applied, *commanded):
         return None
-    t = ts["t_s"]
-    s = _decimate(len(t))
     fig, axes = _new_figure(4, "Motor thrusts (fraction of max thrust per motor)", height_per_row=1.5)
     for i, ax in enumerate(axes):
-        ax.plot(t[s], ts[applied[i]][s], color="tab:blue", lw=1.3, label="applied")
-        ax.plot(t[s], ts[commanded[i]][s], **{**_DESIRED_STYLE, "label": "commanded"})
+        ax.plot(*ts.series(applied[i]), color="tab:blue", lw=1.3, label="applied")
+        ax.plot(*ts.series(commanded[i]), **{**_DESIRED_STYLE, "label": "commanded"})
         _finish(ax, f"motor {i + 1} (0..1)")
     return _save(fig, path)
 
 
-PLOTS: dict[str, Callable[[dict, dict | None, Path], Path | None]] = {
+PLOTS: dict[str, Callable[[Envelope | dict, dict | None, Path], Path | None]] = {
     "attitude_tracking.png": plot_attitude,
     "altitude_tracking.png": plot_altitude,
     "inertia_estimates.png": plot_inertia,
@@ -210,17 +232,19 @@ PLOTS: dict[str, Callable[[dict, dict | None, Path], Path | None]] = {
 
 
 def make_plots(out_dir, truth: dict | None = None, ts: dict | None = None) -> list[Path]:
-    """Write the PNGs for ``out_dir/timeseries.csv`` (or the given ``ts`` arrays); return their paths.
+    """Write the PNGs for ``out_dir/timeseries.csv`` (read block by block; or the given ``ts`` arrays);
+    return their paths.
 
     Every figure is attempted; if any failed, raises ``PlotError`` naming each after the rest are written.
     """
     out_dir = Path(out_dir)
-    if ts is None:
-        ts = load_timeseries(out_dir / TIMESERIES_FILE)
+    env = envelope_of_file(out_dir / TIMESERIES_FILE) if ts is None else (
+        _view(ts) if len(ts.get("t_s", ())) else None)
     written: list[Path] = []
     errors: list[str] = []
-    if not len(ts.get("t_s", ())):
+    if env is None or not env.n_rows:
         return written
+    ts = env
     for name, plot in PLOTS.items():
         try:
             p = plot(ts, truth, out_dir / name)

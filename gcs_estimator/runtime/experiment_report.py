@@ -1,7 +1,8 @@
 """A finished experiment against the simulator's truth: the comparison rows and the paper table.
 
 The truth (the vehicle's truth.json) is read only here, for the printed comparison and the plots, never
-by the laws. Pure over files already written: estimates.json, timeseries.csv, truth.json.
+by the laws. Pure over files already written: estimates.json, timeseries.csv, truth.json. timeseries.csv
+is read block by block (``iter_timeseries``): memory for one block, whatever the flight's length.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs_estimator.config.experiment import ExperimentConfig
-from gcs_estimator.outputs.run_files import load_timeseries
+from gcs_estimator.outputs.run_files import iter_timeseries
 from gcs_estimator.outputs.summary import ComparisonRow, ExperimentInfo, summary_dict
 from gcs_estimator.outputs.summary import format_table as _format_summary_table
 
@@ -77,26 +78,60 @@ def flight_safety(exp: ExperimentConfig, out: Path) -> dict:
     """From timeseries.csv, after the take-off: % of steps with a motor command at 0 or at full thrust,
     the lowest altitude (m, z up) and the largest tilt (deg) — did the vehicle fly safely?"""
     try:
-        ts = load_timeseries(out / "timeseries.csv")
-        t = ts["t_s"]
-        if t.size == 0:
+        t_air = None
+        n_air = n_sat = 0
+        min_z, max_tilt = np.inf, -np.inf
+        for ts in iter_timeseries(out / "timeseries.csv"):
+            t = ts["t_s"]
+            if t_air is None:
+                t_air = t[0] + exp.takeoff.takeoff_s
+            air = t >= t_air
+            if not air.any():
+                continue
+            cmd = np.stack([ts[f"cmd{k}_frac"][air] for k in range(1, 5)])
+            n_sat += int(np.count_nonzero(np.any((cmd <= 1e-3) | (cmd >= 1.0 - 1e-3), axis=0)))
+            n_air += int(np.count_nonzero(air))
+            tilt = np.degrees(np.maximum(np.abs(ts["theta_rad"][air]), np.abs(ts["phi_rad"][air])))
+            min_z = np.minimum(min_z, np.min(ts["z_up_m"][air]))     # NaN propagates, as np.min does
+            max_tilt = np.maximum(max_tilt, np.max(tilt))
+        if not n_air:
             return {}
-        air = t >= t[0] + exp.takeoff.takeoff_s
-        if not air.any():
-            return {}
-        cmd = np.stack([ts[f"cmd{k}_frac"][air] for k in range(1, 5)])
-        sat = np.any((cmd <= 1e-3) | (cmd >= 1.0 - 1e-3), axis=0)
-        tilt = np.degrees(np.maximum(np.abs(ts["theta_rad"][air]), np.abs(ts["phi_rad"][air])))
-        return {"cmd_saturated_pct": float(100.0 * sat.mean()), "min_z_up_m": float(np.min(ts["z_up_m"][air])),
-                "max_tilt_deg": float(np.max(tilt))}
+        return {"cmd_saturated_pct": float(100.0 * (n_sat / n_air)), "min_z_up_m": float(min_z),
+                "max_tilt_deg": float(max_tilt)}
     except (OSError, ValueError, KeyError):
         return {}
 
 
-def _mass_valid_at(ts: dict, i: int, exp: ExperimentConfig) -> bool:
-    """The mass identifier's own rule at row ``i`` of the time series: a finite 1-sigma below
+def rows_before(path: Path, times: list[float], columns: tuple[str, ...]) -> list[dict | None]:
+    """Per time in ``times``, the row just before the first row at or after it (the last row if none is;
+    None if the first row is): ``columns`` as floats (a column the file lacks: absent). One pass, block by
+    block; on sorted times the same row as ``np.searchsorted(t, t_ev) - 1`` on the whole column."""
+    found: list[dict | None] = [None] * len(times)
+    todo = set(range(len(times)))
+    prev: dict | None = None
+
+    def row(ts: dict, i: int) -> dict:
+        return {c: float(ts[c][i]) for c in columns if c in ts}
+
+    for ts in iter_timeseries(path):
+        t = ts["t_s"]
+        for k in sorted(todo):
+            j = int(np.searchsorted(t, times[k]))
+            if j < len(t):
+                found[k] = row(ts, j - 1) if j > 0 else prev
+                todo.discard(k)
+        prev = row(ts, len(t) - 1)
+        if not todo:
+            break
+    for k in todo:
+        found[k] = prev
+    return found
+
+
+def _mass_valid_at(row: dict, exp: ExperimentConfig) -> bool:
+    """The mass identifier's own rule on a time-series row: a finite 1-sigma below
     ``[altitude.identifier] valid_rel_std`` of the estimate (NaN std = not valid yet)."""
-    m, s = float(ts["mass_kg"][i]), float(ts["mass_std"][i])
+    m, s = row["mass_kg"], row["mass_std"]
     return bool(math.isfinite(m) and math.isfinite(s) and s <= exp.altitude.identifier.valid_rel_std * m)
 
 
@@ -128,16 +163,15 @@ def comparison_rows(exp: ExperimentConfig, est: dict, truth: dict, out: Path, wa
             label = _REPORT_LABEL[key]
             if np.ndim(m) != 0:
                 # the estimate just before each step that happened during the flight (from the time series)
-                ts = load_timeseries(out / "timeseries.csv")
-                for t_ev, _ in m[1:]:
-                    i = int(np.searchsorted(ts["t_s"], t_ev)) - 1
-                    if t_ev < t_end and i >= 0:
-                        mp = ts.get("mass_paper")
+                before = rows_before(out / "timeseries.csv", [t_ev for t_ev, _ in m[1:]],
+                                     ("t_s", "mass_kg", "mass_std", "mass_paper"))
+                for (t_ev, _), r in zip(m[1:], before):
+                    if t_ev < t_end and r is not None:
                         rows.append(ComparisonRow(exp.name, "mass before step (kg)",
-                                                  float(ts["mass_kg"][i]), _mass_at(truth, t_ev - 1e-6),
-                                                  _mass_valid_at(ts, i, exp), wall_s, sim_s,
-                                                  paper=float(mp[i]) if mp is not None else math.nan, law="13",
-                                                  key="mass_before_step", t_s=float(ts["t_s"][i])))
+                                                  r["mass_kg"], _mass_at(truth, t_ev - 1e-6),
+                                                  _mass_valid_at(r, exp), wall_s, sim_s,
+                                                  paper=r.get("mass_paper", math.nan), law="13",
+                                                  key="mass_before_step", t_s=r["t_s"]))
                         label = "mass after step (kg)"
             rows.append(ComparisonRow(exp.name, label, num(est["mass_kg"]), _mass_at(truth, t_end),
                                       est["valid"]["mass_kg"], wall_s, sim_s,
