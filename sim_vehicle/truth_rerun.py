@@ -21,6 +21,11 @@ armed changes); a sample is kept every 1/``hz`` s of vehicle time (25 Hz by defa
 sent as ONE Arrow record batch in :meth:`flush`, which the link calls once per simulated second. The
 Rerun stream's sinks are attached at the first flush (by then, in lockstep, the ground station's viewer
 is listening), and Rerun encodes and writes on its own threads.
+
+Memory: Rerun's file writer keeps an index entry per chunk until the file is closed (the RRD footer's
+manifest; ~11 chunks per batch here). Saving only (no ``connect_url``: nobody watches live), the samples
+are therefore sent once per ``FILE_ONLY_SEND_S`` (30 s) of vehicle time (≤ 750 samples held): 30× fewer
+chunks over a flight. Streaming to a viewer, every flush sends.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from sim_vehicle.truth import TruthWriter
 APPLICATION_ID = "gcs_estimator"      # the ground station's dashboard application id (one recording)
 TIMELINE = "vehicle_time"
 DEFAULT_HZ = 25.0
+FILE_ONLY_SEND_S = 30.0     # vehicle time of samples per batch when only saving (see Memory above)
 
 # (entity path, index in a kept sample)
 _SAMPLE = ("t", "roll", "pitch", "yaw", "alt", "mass", "wx", "wy", "wz")
@@ -78,6 +84,7 @@ class RerunTruthWriter(TruthWriter):
         self._events: list[tuple[float, str, str]] = []
         self._schema = None
         self.samples_sent = 0
+        self._send_span_s = 0.0 if connect_url else FILE_ONLY_SEND_S
 
     # --- hot path -------------------------------------------------------------------------
     def row(self, t_s: float, state: Sequence[float], euler_rpy: Sequence[float],
@@ -101,9 +108,10 @@ class RerunTruthWriter(TruthWriter):
                               wind_b_n_m[0], wind_b_n_m[1], wind_b_n_m[2]))
 
     # --- once per simulated second ----------------------------------------------------------
-    def flush(self) -> None:
+    def flush(self, force: bool = False) -> None:
         TruthWriter.flush(self)
-        if self._samples or self._events:
+        held = self._samples[-1][0] - self._samples[0][0] if self._samples else 0.0
+        if (self._samples or self._events) and (force or not held < self._send_span_s):
             try:
                 self._send()
             except Exception:  # noqa: BLE001 — the truth files matter more than the recording
@@ -160,7 +168,7 @@ class RerunTruthWriter(TruthWriter):
     def close(self) -> None:
         """Send what is left, finalize the .rrd (footer), then close truth.csv."""
         try:
-            self.flush()
+            self.flush(force=True)
             if self._sinks_set:
                 self.rec.flush(timeout_sec=10.0)
             self.rec.disconnect()

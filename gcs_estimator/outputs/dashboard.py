@@ -15,7 +15,15 @@ as a second batch.
 
 Threading: the sink methods (``on_rows``, ``on_link``, ``on_event``, ``set_truth``) run on the service's
 loop thread and only put the block on a bounded queue (a copy, a few µs); a worker thread does all the
-Rerun work (coalescing row blocks that waited). If the worker ever falls behind by ``queue_items`` items,
+Rerun work (coalescing row blocks that waited).
+
+Memory: Rerun's file writer streams the data to dashboard.rrd, but keeps an index entry per chunk until
+the file is closed (the RRD footer's manifest) — measured ~1.7 kB per chunk, ~20 chunks per logged block:
+logging every 256-row block, the process grew by ~17 kB per second of flight (41 MB over 2400 s). In mode
+"off" (nobody watches live) the rows and link rows are therefore gathered for ``FILE_ONLY_BATCH_S`` (30 s)
+of vehicle time (7500 rows at 250 Hz, 2.5 MB) and logged as one block: 15× fewer chunks (1643 instead of
+24973 for 2400 s of synthetic rows), the growth within the measurement's noise (bench/bench_memory.py). The live modes log every block as it comes. A hard
+kill loses what was gathered (timeseries.csv has every row). If the worker ever falls behind by ``queue_items`` items,
 new items are dropped and counted (:attr:`Dashboard.dropped`, reported as an event at close) — the loop
 never waits. Call the sink methods from one thread.
 
@@ -60,6 +68,7 @@ from gcs_estimator.outputs.rerun_tools import (  # noqa: F401 — re-exported: t
 )
 
 MODES = ("off", "spawn", "web")
+FILE_ONLY_BATCH_S = 30.0     # mode "off": vehicle time of rows gathered per logged block (see Memory above)
 RIG_MODES = ("educational", "free")
 RRD_NAME = "dashboard.rrd"
 # drawing of the educational rig (not to scale of any real rig): posts at y = ±half width, height in m
@@ -201,6 +210,8 @@ class Dashboard:
         self.dropped = 0                 # items (row/link blocks, events) dropped because the worker lagged
         self.coalesced = 0               # row blocks merged with the next one by the worker
         self.errors = 0                  # items the worker failed to log (the run goes on)
+        self.batch_s = FILE_ONLY_BATCH_S if mode == "off" else 0.0
+        self._held: dict[str, list[np.ndarray]] = {"rows": [], "link": []}   # gathered for batch_s
         self._queue: queue.Queue | None = queue.Queue(maxsize=queue_items) if threaded else None
         self._worker: threading.Thread | None = None
 
@@ -279,17 +290,36 @@ class Dashboard:
                 except Exception:  # noqa: BLE001 — the dashboard must never stop the run
                     self.errors += 1
             if stop:
+                self._release()
                 return
 
     def _handle(self, kind: str, payload) -> None:
-        if kind == "rows":
-            self._log_rows(payload)
-        elif kind == "link":
-            self._log_link(payload)
+        if kind in ("rows", "link"):
+            self._hold(kind, payload)
         elif kind == "event":
             self._log_event(payload)
         elif kind == "truth":
             self._set_truth(*payload)
+
+    def _hold(self, kind: str, block: np.ndarray, force: bool = False) -> None:
+        """Gather row (link) blocks until they span ``batch_s`` of vehicle time, then log them as one."""
+        held = self._held[kind]
+        if block is not None:
+            held.append(block)
+        if not held:
+            return
+        t0, t1 = held[0][0, 0], held[-1][-1, 0]             # t_s is column 0 of both layouts
+        if force or not t1 - t0 < self.batch_s:         # (a NaN span logs at once)
+            rows = held[0] if len(held) == 1 else np.concatenate(held)
+            held.clear()
+            (self._log_rows if kind == "rows" else self._log_link)(rows)
+
+    def _release(self) -> None:
+        for kind in ("rows", "link"):
+            try:
+                self._hold(kind, None, force=True)
+            except Exception:  # noqa: BLE001 — the dashboard must never stop the run
+                self.errors += 1
 
     # ------------------------------------------------------------------ viewers
     @property
@@ -552,6 +582,8 @@ class Dashboard:
             self._worker.join(timeout=60.0)
             if self._old_switch_interval is not None:
                 sys.setswitchinterval(self._old_switch_interval)
+        else:
+            self._release()
         if self.dropped:
             self._log_event(Event(self._last_t, "dashboard", f"{self.dropped} items dropped: the dashboard "
                                                               "worker fell behind the loop"))

@@ -2,7 +2,9 @@
 
 Stages: recv/parse (datagram readable → sample assembled), filter, laws+mixer, send, telemetry→command
 (the sum the vehicle sees), and the wait for the vehicle's next step. Preallocated ring arrays: timing a
-step costs a few array stores, no allocation.
+step costs a few array stores, no allocation. The arrays are written through once at construction: zeroed
+pages the kernel maps on first write would otherwise make the resident size creep up by 48 bytes a step
+for the first ``TIMES_CAPACITY`` steps (12.6 MB), an in-flight growth that is no leak.
 """
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ class StageTimes:
 
     def __init__(self, capacity: int = TIMES_CAPACITY) -> None:
         self.capacity = capacity
-        self.buf = np.zeros((len(STAGES), capacity))
+        self.buf = np.full((len(STAGES), capacity), 0.0)    # written now: resident from the start (docstring)
         self.rows = [self.buf[i] for i in range(len(STAGES))]
         self.n = 0
         self.max_s = np.zeros(len(STAGES))
