@@ -2,7 +2,7 @@
 to listen, stopping it) and the .rrd files a run leaves (read back, list, merge).
 
 Used by outputs/dashboard.py (the live sink), runtime/experiment.py and replay.py (merging the simulator's
-truth recording), the tests and benches.
+truth recording, streamed chunk by chunk), the tests and benches.
 """
 from __future__ import annotations
 
@@ -109,34 +109,45 @@ def entity_paths(rrd_path: str | os.PathLike) -> set[str]:
     return {chunk.entity_path for chunk in RrdReader(str(rrd_path)).stream().to_chunks()}
 
 
-def merge_into(rrd_path: str | os.PathLike, *others: str | os.PathLike, recording_id: str | None = None,
-               timeout_s: float = 120.0) -> None:
-    """Merge other .rrd files (e.g. the simulator's ``truth.rrd``) into ``rrd_path``, in place.
+MERGE_FLUSH_CHUNKS = 256     # chunks handed to the file writer between two flushes (bounds what waits)
 
-    Uses Rerun's own ``rerun rrd merge`` (0.41). The files must share the application id and the recording
-    id to end up as ONE recording; with ``recording_id`` the others are first re-routed to it
-    (``rerun rrd route --recording-id``), e.g. to attach a live run's truth to a replay. Raises on failure
-    (``rrd_path`` is then left as it was).
+
+def merge_into(rrd_path: str | os.PathLike, *others: str | os.PathLike, recording_id: str | None = None,
+               blueprint=None, timeout_s: float = 120.0) -> None:
+    """Merge other .rrd files (e.g. the simulator's ``truth.rrd``) into ``rrd_path``, in place, streaming.
+
+    The chunks of ``rrd_path`` then of each other file are read one at a time (``RrdReader(...).stream()``)
+    and sent to a new recording stream writing a temporary file (``rr.FileSink``), flushed every
+    ``MERGE_FLUSH_CHUNKS`` chunks, which then replaces ``rrd_path``: memory for a few hundred chunks,
+    whatever the files' sizes (``rerun rrd merge`` loads every input into one store first). The chunks take
+    the destination's identity — ``rrd_path``'s application id and recording id, or ``recording_id`` (e.g.
+    to attach a live run's truth to a replay) — so the result is ONE recording. ``blueprint`` (a
+    ``rerun.blueprint.Blueprint``): the file's default layout (the dashboard's, ``make_blueprint``); a
+    blueprint store is not copied from ``rrd_path``. Raises on failure (``rrd_path`` is then left as it was).
     """
-    exe = rerun_executable()
+    import rerun as rr
+    from rerun.chunk import RrdReader
+
     dst = Path(rrd_path)
     srcs = [Path(p) for p in others if Path(p).is_file()]
     if not srcs:
         return
+    entry = RrdReader(str(dst)).recordings()[0]
     tmp = dst.with_name(dst.name + ".merge.tmp")
-    routed = dst.with_name(dst.name + ".route.tmp")
-    env = _viewer_env()
+    rec = rr.RecordingStream(entry.application_id, recording_id=recording_id or entry.recording_id,
+                             send_properties=False)
     try:
-        if recording_id is not None:
-            subprocess.run([exe, "rrd", "route", "--recording-id", recording_id, *map(str, srcs), "-o", str(routed)],
-                           check=True, capture_output=True, timeout=timeout_s, env=env)
-            srcs = [routed]
-        subprocess.run([exe, "rrd", "merge", str(dst), *map(str, srcs), "-o", str(tmp)],
-                       check=True, capture_output=True, timeout=timeout_s, env=env)
+        rec.set_sinks(rr.FileSink(str(tmp)), default_blueprint=blueprint)
+        for path in (dst, *srcs):
+            for i, chunk in enumerate(RrdReader(str(path)).stream(), start=1):
+                rec.send_chunks(chunk)
+                if i % MERGE_FLUSH_CHUNKS == 0:
+                    rec.flush(timeout_sec=timeout_s)
+        rec.flush(timeout_sec=timeout_s)
+        rec.disconnect()
         os.replace(tmp, dst)
     finally:
-        for p in (tmp, routed):
-            p.unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
 
 
 def recording_ids(rrd_path: str | os.PathLike) -> list[str]:

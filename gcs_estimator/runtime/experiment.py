@@ -265,7 +265,8 @@ def merge_truth_recording(service, vdir: Path, progress: TextIO | None) -> None:
         return
     try:
         from gcs_estimator.outputs.dashboard import merge_into
-        merge_into(dash_rrd, truth_rrd)
+        from gcs_estimator.outputs.dashboard_layout import make_blueprint
+        merge_into(dash_rrd, truth_rrd, blueprint=make_blueprint(service.exp_cfg.experiment.rig_mode))
     except Exception as exc:  # noqa: BLE001 — the results are complete without it
         if progress is not None:
             print(f"dashboard: the vehicle's truth was not merged into {dash_rrd}: {exc}", file=progress)

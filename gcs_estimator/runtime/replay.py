@@ -154,7 +154,8 @@ def _close_dashboard(dash, truth_rrd: Path) -> None:
         dash.close()
         if truth_rrd.is_file():
             from gcs_estimator.outputs.dashboard import merge_into
-            merge_into(dash.rrd_path, truth_rrd, recording_id=dash.recording_id)
+            from gcs_estimator.outputs.dashboard_layout import make_blueprint
+            merge_into(dash.rrd_path, truth_rrd, recording_id=dash.recording_id, blueprint=make_blueprint(dash.rig_mode))
     except Exception:  # noqa: BLE001
         pass
 
