@@ -179,11 +179,11 @@ def report(duration_s: float, samples: list[Sample], code: int, wall_s: float, o
         return {}
     end, first = flight[-1], flight[0]
     print(f"{'':>16s}{'t_s':>8s}{'service MB':>12s}{'vehicle MB':>12s}")
-    marks = [first, start] + [next((s for s in flight if s.t_s >= k * duration_s / 10), end)
-                              for k in range(1, 10)] + [end]
-    for s in marks:
-        label = ("first sample" if s is first else "start (warm)" if s is start else
-                 "end" if s is end else f"{100 * s.t_s / duration_s:3.0f} %")
+    marks = [("first sample", first), ("start (warm)", start)]
+    marks += [(f"{10 * k:3d} %", next((s for s in flight if s.t_s >= k * duration_s / 10), end))
+              for k in range(1, 10) if k * duration_s / 10 > start.t_s]
+    marks.append(("end", end))
+    for label, s in marks:
         print(f"{label:>16s}{s.t_s:8.1f}{_mb(s.rss.get('service')):>12s}{_mb(s.rss.get('vehicle')):>12s}")
     res = {"duration_s": duration_s}
     for k in ("service", "vehicle"):
@@ -205,7 +205,20 @@ def report(duration_s: float, samples: list[Sample], code: int, wall_s: float, o
     sizes = {p: (out / p).stat().st_size / MB for p in ("timeseries.csv", "dashboard.rrd", "telemetry.tlog",
                                                        "vehicle/truth.csv") if (out / p).exists()}
     print("files: " + ", ".join(f"{p} {v:.0f} MB" for p, v in sizes.items()))
+    n_chunks = rrd_chunks(out / "dashboard.rrd")
+    if n_chunks is not None:
+        # Rerun's file writer keeps an index entry per chunk until the file is closed: what grows with them
+        print(f"dashboard.rrd: {n_chunks} chunks")
+    res["rrd_chunks"] = n_chunks
     return res
+
+
+def rrd_chunks(path: Path) -> int | None:
+    try:
+        from rerun.chunk import RrdReader
+        return sum(1 for _ in RrdReader(str(path)).stream()) if path.is_file() else None
+    except Exception:  # noqa: BLE001 — no rerun, or an unreadable file: not counted
+        return None
 
 
 def main(argv=None) -> int:

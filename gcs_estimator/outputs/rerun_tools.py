@@ -109,7 +109,7 @@ def entity_paths(rrd_path: str | os.PathLike) -> set[str]:
     return {chunk.entity_path for chunk in RrdReader(str(rrd_path)).stream().to_chunks()}
 
 
-MERGE_FLUSH_CHUNKS = 256     # chunks handed to the file writer between two flushes (bounds what waits)
+MERGE_FLUSH_CELLS = 1 << 18   # rows × columns handed to the file writer between two flushes (bounds what waits)
 
 
 def merge_into(rrd_path: str | os.PathLike, *others: str | os.PathLike, recording_id: str | None = None,
@@ -117,9 +117,10 @@ def merge_into(rrd_path: str | os.PathLike, *others: str | os.PathLike, recordin
     """Merge other .rrd files (e.g. the simulator's ``truth.rrd``) into ``rrd_path``, in place, streaming.
 
     The chunks of ``rrd_path`` then of each other file are read one at a time (``RrdReader(...).stream()``)
-    and sent to a new recording stream writing a temporary file (``rr.FileSink``), flushed every
-    ``MERGE_FLUSH_CHUNKS`` chunks, which then replaces ``rrd_path``: memory for a few hundred chunks,
-    whatever the files' sizes (``rerun rrd merge`` loads every input into one store first). The chunks take
+    and sent to a new recording stream writing a temporary file (``rr.FileSink``), flushed whenever
+    ``MERGE_FLUSH_CELLS`` rows × columns were sent, which then replaces ``rrd_path``: memory for a few
+    chunks, whatever the files' sizes (``rerun rrd merge`` loads every input into one store first), plus
+    the writer's index entry per chunk (the RRD footer's manifest, ~2 kB each). The chunks take
     the destination's identity — ``rrd_path``'s application id and recording id, or ``recording_id`` (e.g.
     to attach a live run's truth to a replay) — so the result is ONE recording. ``blueprint`` (a
     ``rerun.blueprint.Blueprint``): the file's default layout (the dashboard's, ``make_blueprint``); a
@@ -138,11 +139,14 @@ def merge_into(rrd_path: str | os.PathLike, *others: str | os.PathLike, recordin
                              send_properties=False)
     try:
         rec.set_sinks(rr.FileSink(str(tmp)), default_blueprint=blueprint)
+        cells = 0
         for path in (dst, *srcs):
-            for i, chunk in enumerate(RrdReader(str(path)).stream(), start=1):
+            for chunk in RrdReader(str(path)).stream():
                 rec.send_chunks(chunk)
-                if i % MERGE_FLUSH_CHUNKS == 0:
+                cells += chunk.num_rows * max(1, chunk.num_columns)
+                if cells >= MERGE_FLUSH_CELLS:
                     rec.flush(timeout_sec=timeout_s)
+                    cells = 0
         rec.flush(timeout_sec=timeout_s)
         rec.disconnect()
         os.replace(tmp, dst)
