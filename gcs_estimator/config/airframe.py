@@ -122,8 +122,13 @@ def _check_motor(source: str, m: MotorSpec) -> None:
                 raise ConfigError(f"{w} missing key {k!r} (required with command = 'pwm')")
     if m.pwm_min_us is not None and m.pwm_max_us is not None and m.pwm_max_us <= m.pwm_min_us:
         raise ConfigError(f"{w} pwm_max_us = {m.pwm_max_us:g}: must be above pwm_min_us = {m.pwm_min_us:g}")
-    c = m.thrust_curve
-    curve = f"{w} thrust_curve = {list(c)!r}"
+    check_thrust_curve(m.thrust_curve, f"{w} thrust_curve")
+
+
+def check_thrust_curve(c, where: str) -> None:
+    """The shape a thrust curve c0 + c1·x + c2·x² must have (this file's [motor] and the service's
+    [airframe]): c0 + c1 + c2 = 1, c0 in [0, 1), non-decreasing on [0, 1]; ConfigError naming ``where``."""
+    curve = f"{where} = {list(c)!r}"
     if abs(sum(c) - 1.0) > _SUM_TOL:
         raise ConfigError(f"{curve}: c0 + c1 + c2 = {sum(c):g}, must be 1 (max thrust is the thrust at x = 1)")
     if not 0.0 <= c[0] < 1.0:

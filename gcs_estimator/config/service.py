@@ -12,11 +12,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-from confschema import ConfigError, flag, integer, number, parse, read_toml, table, text
+from confschema import ConfigError, choice, flag, integer, number, numbers, parse, read_toml, table, text
+from gcs_estimator.config.airframe import check_thrust_curve
 
 __all__ = ["ConfigError", "AirframeConfig", "LinkConfig", "FilterConfig", "ServiceConfig", "parse_connect_url",
            "parse_service_config", "load_service_config", "read_toml"]
 
+FEEDBACKS = ("applied", "commanded")
 # udpin:HOST:PORT (listen; reply to where the vehicle is heard from) or udpout:HOST:PORT
 _URL_RE = re.compile(r"^(udpin|udpout):([^:\s]+):(\d{1,5})$")
 
@@ -32,11 +34,28 @@ def parse_connect_url(url: str) -> tuple[str, str, int]:
 
 @dataclass(frozen=True)
 class AirframeConfig:
-    """The airframe geometry an operator knows (never its mass or inertia)."""
+    """The airframe an operator knows: geometry, motor model, battery (never its mass or inertia)."""
     arm_length_m: float = number("m", "centre to each motor along the diagonals", gt=0, le=5)
     max_thrust_per_motor_n: float = number("N", "thrust at command fraction 1.0", gt=0, le=500)
     yaw_moment_per_thrust_m: float = number("m", "k_m: yaw torque per newton of thrust", ge=0, le=1)
     motor_time_constant_s: float = number("s", "first-order motor lag; 0 = instantaneous", ge=0, le=1)
+    actuator_feedback: str = choice(
+        'what ACTUATOR_OUTPUT_STATUS carries: "applied" (each motor\'s applied thrust / max thrust: the '
+        'contract) | "commanded" (the command x the motor was sent, as PX4 and ArduPilot report it: the '
+        'identifiers model the thrust as max thrust × (V/V_ref)² × thrust_curve(lag(x)))', FEEDBACKS,
+        default="applied")
+    thrust_curve: tuple[float, float, float] = numbers(
+        "", "thrust / max thrust = c0 + c1·x + c2·x² for the command x: the mixer sends its inverse; with "
+        "commanded feedback the identifiers apply it; c0 + c1 + c2 = 1, c0 in [0, 1), non-decreasing",
+        default=(0.0, 1.0, 0.0), ge=-10, le=10)
+    motor_lag: str = choice(
+        'with commanded feedback: "identified" (the inertia identifier fits the motor time constant, '
+        'separable least squares; the mass identifier uses motor_time_constant_s) | "given" '
+        '(motor_time_constant_s everywhere)', ("identified", "given"), default="identified")
+    thrust_reference_voltage_v: float = number(
+        "V", "battery voltage at which max_thrust_per_motor_n holds: the thrust is scaled by (V/V_ref)² with V "
+        "from SYS_STATUS voltage_battery (the mixer compensates, the identifiers apply it); 0 = no compensation",
+        default=0.0, ge=0, le=1000)
 
 
 @dataclass(frozen=True)
@@ -91,6 +110,7 @@ class ServiceConfig:
 
 
 def _cross_checks(cfg: ServiceConfig, source: str) -> None:
+    check_thrust_curve(cfg.airframe.thrust_curve, f"{source}: [airframe] thrust_curve")
     lk = cfg.link
     if lk.dt_min_s >= lk.dt_max_s:
         raise ConfigError(f"{source}: [link] dt_min_s = {lk.dt_min_s!r}: must be below "

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from confschema import ConfigError, choice, dumps, merge, parse_table, read_toml
+from gcs_estimator.config.airframe import check_thrust_curve
 from gcs_estimator.config.experiment import RIG_MODES
 from gcs_estimator.config.service import AirframeConfig
 
@@ -40,13 +41,37 @@ def _table(doc: Mapping[str, Any], name: str, path: Path) -> Mapping[str, Any]:
     return t
 
 
+def _motor_and_battery(doc: Mapping[str, Any]) -> dict[str, Any]:
+    """The [airframe] keys beyond the geometry that a realistic vehicle file's realism sections give (what its
+    operator knows from a test stand and the pack's label): the thrust curve when [actuators] is enabled,
+    what ACTUATOR_OUTPUT_STATUS reports ([actuators] output_status, honoured either way), and the full-pack
+    voltage (cells × cell_full_v) when [battery] is enabled. Absent sections: today's contract."""
+    out: dict[str, Any] = {}
+    act = doc.get("actuators")
+    if isinstance(act, Mapping):
+        if act.get("enabled") is True and "thrust_curve" in act:
+            out["thrust_curve"] = act["thrust_curve"]
+        if "output_status" in act:
+            out["actuator_feedback"] = act["output_status"]
+    bat = doc.get("battery")
+    if isinstance(bat, Mapping) and bat.get("enabled") is True:
+        try:
+            out["thrust_reference_voltage_v"] = float(bat["cells"]) * float(bat["cell_full_v"])
+        except (KeyError, TypeError, ValueError):
+            pass                  # sim-vehicle names the bad [battery] key when it starts
+    return out
+
+
 def airframe_of(doc: Mapping[str, Any], path: str | Path) -> AirframeConfig:
-    """The operator-known geometry of a parsed vehicle TOML (never its mass or inertia); ConfigError naming
-    the file when a key is missing or bad."""
+    """The operator-known airframe of a parsed vehicle TOML — its geometry, and for a realistic vehicle its
+    motor model and battery (:func:`_motor_and_battery`) — never its mass or inertia; ConfigError naming the
+    file when a key is missing or bad."""
     p = Path(path)
     veh = _table(doc, "vehicle", p)
     geometry = {f.name: veh[f.name] for f in fields(AirframeConfig) if f.name in veh}
-    return parse_table(AirframeConfig, geometry, str(p), ("vehicle",))
+    af = parse_table(AirframeConfig, {**geometry, **_motor_and_battery(doc)}, str(p), ("vehicle",))
+    check_thrust_curve(af.thrust_curve, f"{p}: [actuators] thrust_curve")
+    return af
 
 
 def read_vehicle_file(path: str | Path) -> VehicleFile:

@@ -42,11 +42,13 @@ import math
 import numpy as np
 
 from gcs_estimator.control import mixer
+from gcs_estimator.control.actuation import Actuation
 from gcs_estimator.control import trajectories as traj
 from gcs_estimator.control.heading import HeadingHold
 from gcs_estimator.config.service import AirframeConfig
 from gcs_estimator.config.experiment import AXIS_NAMES, LAW_FLOWN, ExperimentConfig
 from gcs_estimator.laws import inertia as inertia_law
+from gcs_estimator.laws import inertia_commanded
 from gcs_estimator.laws import mass as mass_law
 from gcs_estimator.laws import wind as wind_law
 from gcs_estimator.laws.projection import inertia_box_around
@@ -107,6 +109,8 @@ class Flight:
                                        airframe.yaw_moment_per_thrust_m)
         self._fmax = float(airframe.max_thrust_per_motor_n)
         self._mixer = mixer.FastMixer(self.airframe)     # mix_info on plain floats (tests/test_mixer.py)
+        self._af = airframe
+        self.actuation = Actuation(airframe)             # applied / commanded outputs, thrust curve, battery
         self._build_altitude(cfg)
 
         self.excitation = _excitation(cfg)
@@ -175,16 +179,22 @@ class Flight:
         mask = _rows_mask(c.rows)
         g = c.gradient
         ic = c.identifier
+        ident = inertia_law.IdentifierConfig(
+            bandwidth_rad_s=ic.bandwidth_rad_s, forgetting_time_s=ic.forgetting_time_s,
+            initial_rel_std=ic.initial_rel_std, residual_std_n_m=ic.residual_std_n_m,
+            warmup_s=ic.warmup_s, rows=mask, rel_std_threshold=ic.rel_std_threshold)
+        box = inertia_box_around(c.initial_guess_kg_m2, c.bounds_factor)
+        if self.actuation.commanded:           # commanded outputs: the motor model inside the identifier
+            af = self._af
+            motor = inertia_commanded.MotorModel(
+                self._fmax, tuple(af.thrust_curve), tuple(map(tuple, self._mixer.allocation_rows)),
+                af.motor_time_constant_s, fit_time_constant=af.motor_lag == "identified")
+            ident = inertia_commanded.CommandedInertiaIdentifier(ident, motor, c.initial_guess_kg_m2, box)
         self.inertia = inertia_law.InertiaAdaptiveController(
             inertia_law.TrackingGains(c.kp_n_m_per_rad, c.kd_n_m_s_per_rad),
             inertia_law.GradientLawConfig(gamma=g.gamma, sigma_1_s=g.sigma_1_s,
                                           dead_zone_rad_s=g.dead_zone_rad_s, gamma_f=g.gamma_f, rows=mask),
-            inertia_law.IdentifierConfig(
-                bandwidth_rad_s=ic.bandwidth_rad_s, forgetting_time_s=ic.forgetting_time_s,
-                initial_rel_std=ic.initial_rel_std, residual_std_n_m=ic.residual_std_n_m,
-                warmup_s=ic.warmup_s, rows=mask, rel_std_threshold=ic.rel_std_threshold),
-            c.initial_guess_kg_m2, inertia_box_around(c.initial_guess_kg_m2, c.bounds_factor),
-            use=LAW_FLOWN[c.flown_by])
+            ident, c.initial_guess_kg_m2, box, use=LAW_FLOWN[c.flown_by])
 
     def _build_mrac(self, cfg: ExperimentConfig) -> None:
         """The eq. (15)–(18) wind MRAC."""
@@ -217,7 +227,7 @@ class Flight:
                 self.inertia.identifier.restart()
         eta = self._heading.unwrap(eta)
         thrust = self._thrust_n
-        np.multiply(m.motor_frac, self._fmax, out=thrust)
+        self.actuation.thrusts(m, dt_s, thrust, gap)
         self.airborne = airborne = m.z_up_m > self._airborne_z
 
         # 1. references
@@ -234,6 +244,7 @@ class Flight:
 
         # 4. mixer
         saturated = self._mixer.mix_fractions(self._tau_eta, u_n, eta, self.cmd_frac)  # = mixer.mix_info, on floats
+        self.actuation.commands(self.cmd_frac)           # thrust fractions → commands (curve, battery)
         if saturated:
             self.saturated_steps += 1
         return self._result(z_ref[0], saturated, adapt, gap)
@@ -278,7 +289,8 @@ class Flight:
         """τ_η (eq. 10 or eq. 16) into self._tau_eta (ψ zero on the rig); returns whether the law adapted."""
         if self.inertia is not None:
             adapt = may_adapt and tau_s >= self.excitation_start_s
-            tau_applied = inertia_law.tau_eta_from_motor_thrusts_fast(eta, thrust, self._mixer.allocation_rows)
+            tau_applied = (self.actuation.drive if self.actuation.commanded else
+                           inertia_law.tau_eta_from_motor_thrusts_fast(eta, thrust, self._mixer.allocation_rows))
             tau_eta = self.inertia.update(eta, eta_dot, (self._eta_d, self._eta_dot_d, self._eta_ddot_d),
                                           tau_applied, dt_s, adapt=adapt)
         else:

@@ -29,14 +29,16 @@ WIND_AT_BOUND_FRAC = 0.99
 
 class Measurement(NamedTuple):
     """What one control step reads: the filtered state in the paper's frame and, from the sample, the
-    position/velocity (NED, for the position hold) and the thrusts the vehicle reports as applied."""
+    position/velocity (NED, for the position hold), the motor outputs the vehicle reports (applied thrusts or
+    commands: the service's [airframe] actuator_feedback) and its battery voltage."""
     eta: np.ndarray               # η = (ψ, θ, φ), rad (filtered)
     eta_dot: np.ndarray           # η̇, rad/s (filtered)
     z_up_m: float                 # altitude, z up (filtered)
     vz_up_m_s: float              # vertical velocity, z up (filtered)
     pos_ned_m: Sequence[float]    # LOCAL_POSITION_NED x, y, z
     vel_ned_m_s: Sequence[float]  # LOCAL_POSITION_NED vx, vy, vz
-    motor_frac: np.ndarray        # (4,) applied thrusts, fractions of max (ACTUATOR_OUTPUT_STATUS)
+    motor_frac: np.ndarray        # (4,) ACTUATOR_OUTPUT_STATUS: applied thrusts / max, or the commanded outputs
+    battery_v: float = 0.0        # SYS_STATUS voltage_battery (V), 0 = unknown
 
 
 class StepResult(NamedTuple):

@@ -56,23 +56,25 @@ class RotationalFit:
     profile_cost: np.ndarray   # (K,) weighted residual sum of squares J(τ_k)
 
 
-def _targets(K: int, fixed: dict[int, float]) -> np.ndarray:
-    """(K, n) target combinations: y(τ_k) minus the fixed parameters' columns."""
-    t = np.zeros((K, N_PARAMS + K))
-    t[np.arange(K), N_PARAMS + np.arange(K)] = 1.0
+def tau_targets(K: int, fixed: dict[int, float], n_params: int = N_PARAMS) -> np.ndarray:
+    """(K, n) target combinations: y(τ_k) minus the fixed parameters' columns (the columns: ``n_params``
+    parameters, then the K right-hand sides)."""
+    t = np.zeros((K, n_params + K))
+    t[np.arange(K), n_params + np.arange(K)] = 1.0
     for col, val in fixed.items():
         t[:, col] -= val
     return t
 
 
-def _profile(G: np.ndarray, P: np.ndarray, targets: np.ndarray) -> np.ndarray:
+def profile_costs(G: np.ndarray, P: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """J(τ_k) = min over the parameters P of the residual sum of squares for each target row, from G."""
     A = G[np.ix_(P, P)]
     Ainv_b = np.linalg.lstsq(A, G[P] @ targets.T, rcond=None)[0]          # (q, K)
     yy = np.einsum("ki,ij,kj->k", targets, G, targets)
     return yy - np.einsum("qk,qk->k", G[P] @ targets.T, Ainv_b)
 
 
-def _refine(G, P, targets, s_grid, i) -> tuple[float, np.ndarray, np.ndarray]:
+def refine_min(G, P, targets, s_grid, i) -> tuple[float, np.ndarray, np.ndarray]:
     """Best s in [s_{i−1}, s_{i+1}] → (s, target (n,), d target / ds (n,))."""
     nodes, T3 = s_grid[i - 1:i + 2], targets[i - 1:i + 2]
     r = minimize_scalar(lambda s: solve_columns(G, P, lagrange3(s, nodes)[0] @ T3)[1],
@@ -99,17 +101,17 @@ def fit_rotational(grams: BlockGrams, tau_grid_s: np.ndarray, fixed: dict[int, f
     P = np.array([j for j in range(N_PARAMS) if j not in fixed])
     if rows.min() <= 4 * N_PARAMS:
         return None
-    targets = _targets(K, fixed)
+    targets = tau_targets(K, fixed)
     mid = targets[K // 2]
     w = rows / np.maximum(np.einsum("i,gij,j->g", mid, G3, mid), 1e-300)
     s_grid = np.sqrt(tau_grid_s)
     for _ in range(2):                              # weights from the residuals of the previous pass
         G = np.einsum("g,gij->ij", w, G3)
-        cost = _profile(G, P, targets)
+        cost = profile_costs(G, P, targets)
         i = int(np.argmin(cost)) if fit_tau else 0
         at_bound = fit_tau and (i == 0 or i == K - 1)
         if fit_tau and not at_bound:
-            s, target, dtarget = _refine(G, P, targets, s_grid, i)
+            s, target, dtarget = refine_min(G, P, targets, s_grid, i)
         else:
             s, target, dtarget = s_grid[i], targets[i], None
         p, _ = solve_columns(G, P, target)

@@ -33,9 +33,12 @@ class BlockGrams:
 
     def add(self, z_by_group: list[np.ndarray]) -> None:
         """One block: ``z_by_group[g]`` (rows, n_columns) are the used rows of group g."""
-        g = np.stack([z.T @ z for z in z_by_group])
-        self.grams.append(g)
-        self.rows.append(np.array([z.shape[0] for z in z_by_group], dtype=np.int64))
+        self.add_gram(np.stack([z.T @ z for z in z_by_group]), [z.shape[0] for z in z_by_group])
+
+    def add_gram(self, gram: np.ndarray, rows) -> None:
+        """One block already folded: ``gram`` (n_groups, n, n) = Σ zᵀz per group over ``rows`` (n_groups,) rows."""
+        self.grams.append(np.asarray(gram, dtype=float))
+        self.rows.append(np.asarray(rows, dtype=np.int64))
         if len(self.grams) > self.max_blocks:
             self.grams = [sum(self.grams[i:i + 2]) for i in range(0, len(self.grams), 2)]
             self.rows = [sum(self.rows[i:i + 2]) for i in range(0, len(self.rows), 2)]

@@ -363,7 +363,10 @@ class InertiaAdaptiveController:
         self.use = use
         self.fast = bool(fast)
         self.gradient = GradientInertiaLaw(gradient, p0_kg_m2, bounds)
-        self.identifier = LagAwareIdentifier(identifier, p0_kg_m2, bounds, fast=fast)
+        # an IdentifierConfig builds the lag-aware identifier on applied torques; any other object is an
+        # identifier with its interface (laws/inertia_commanded.py: commanded outputs)
+        self.identifier = (LagAwareIdentifier(identifier, p0_kg_m2, bounds, fast=fast)
+                           if isinstance(identifier, IdentifierConfig) else identifier)
         self.last_terms: TrackingTerms | None = None
 
     @property
@@ -376,7 +379,8 @@ class InertiaAdaptiveController:
         """One control step; returns the commanded τ_η (N m, ψ θ φ).
 
         reference = (η_d, η̇_d, η̈_d); tau_eta_applied_n_m is the torque the motors applied at this
-        sample (from the reported thrusts). ``adapt=False`` freezes both estimators (e.g. on the
+        sample (from the reported thrusts) — or, for an identifier of commanded outputs, its drive
+        (laws/inertia_commanded.py). ``adapt=False`` freezes both estimators (e.g. on the
         ground or before the excitation starts) while still controlling.
         """
         self.identifier.update(eta, eta_dot, tau_eta_applied_n_m, dt_s, learn=adapt)

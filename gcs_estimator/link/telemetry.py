@@ -16,7 +16,10 @@ Sample layout (``SAMPLE_SIZE`` float64; MAVLink frames, NED/FRD — convert with
     [12:15]  accel_frd_m_s2  HIGHRES_IMU x/y/zacc (specific force)
     [15:18]  pos_ned_m       LOCAL_POSITION_NED x, y, z
     [18:21]  vel_ned_m_s     LOCAL_POSITION_NED vx, vy, vz
-    [21:25]  motor_frac      ACTUATOR_OUTPUT_STATUS actuator[0..3] (applied thrust / max)
+    [21:25]  motor_frac      ACTUATOR_OUTPUT_STATUS actuator[0..3] (applied thrust / max, or the commanded
+                             output: the service's [airframe] actuator_feedback says which)
+    [25]     battery_v       SYS_STATUS voltage_battery / 1000, the last one heard (sent about once a
+                             second); 0.0 while none has said anything but "unknown" (UINT16_MAX)
 
 Rejections (never reach the math), counted per reason in ``counts``:
   duplicate    time_usec equal to the last accepted or last heard HIGHRES_IMU
@@ -49,9 +52,11 @@ ACCEL_FRD_M_S2 = slice(12, 15)
 POS_NED_M = slice(15, 18)
 VEL_NED_M_S = slice(18, 21)
 MOTOR_FRAC = slice(21, 25)
-SAMPLE_SIZE = 25
+BATTERY_V = 25
+SAMPLE_SIZE = 26
 N_MOTORS = 4
 
+MSG_ID_SYS_STATUS = 1
 MSG_ID_ATTITUDE = 30
 MSG_ID_LOCAL_POSITION_NED = 32
 MSG_ID_HIGHRES_IMU = 105
@@ -67,6 +72,7 @@ ANGLE_MARGIN_RAD = 0.01     # noise beyond the Euler ranges a measured angle may
 _ROLL_YAW_MAX = math.pi + ANGLE_MARGIN_RAD
 _PITCH_MAX = 0.5 * math.pi + ANGLE_MARGIN_RAD
 
+_VOLTAGE_UNKNOWN = 0xFFFF    # SYS_STATUS voltage_battery: UINT16_MAX = not sent by the autopilot
 _HAVE_ATT, _HAVE_POS, _HAVE_ACT = 1, 2, 4
 _HAVE_ALL = _HAVE_ATT | _HAVE_POS | _HAVE_ACT
 
@@ -114,6 +120,10 @@ class TelemetryAssembler:
             return self._part(_HAVE_POS, 15, 21, (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz))
         if mid == MSG_ID_ACTUATOR_OUTPUT_STATUS:
             return self.on_values(mid, msg.actuator[:N_MOTORS])
+        if mid == MSG_ID_SYS_STATUS:
+            mv = msg.voltage_battery
+            if mv != _VOLTAGE_UNKNOWN:     # held until the next report (not a part of the step)
+                self._work[BATTERY_V] = mv * 1e-3
         return NOT_A_STEP
 
     def on_values(self, mid: int, v: tuple) -> int:

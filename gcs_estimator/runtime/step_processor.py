@@ -101,7 +101,8 @@ class StepProcessor:
         f = self.filters
         vz = f.vertical_state
         m = Measurement(f.eta_rad, f.eta_dot_rad_s, float(vz[0]), float(vz[1]),
-                        sample[tm.POS_NED_M], sample[tm.VEL_NED_M_S], sample[tm.MOTOR_FRAC])
+                        sample[tm.POS_NED_M], sample[tm.VEL_NED_M_S], sample[tm.MOTOR_FRAC],
+                        float(sample[tm.BATTERY_V]))
         # the tilt limit needs both the filtered and the measured attitude beyond it: a filter extrapolating
         # across a telemetry gap (the bad-link test saw 46.9°) must not hand a level vehicle to the lander
         rpy = sample[tm.RPY_RAD]
