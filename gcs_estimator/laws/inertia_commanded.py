@@ -36,7 +36,8 @@ the profile cost off it and refines its minimum (laws/lag_fit.py, laws/lag_profi
 ratios 0.5–3) for the whole flight: it finds the lag. Its inertia carries the interpolation error of the
 coarse cells (up to ~1 % where a torque is large and lag-sensitive: the yaw of a small racer), so once it has
 resolved the lag (RECENTRE_MIN_ROWS rows, τ_u's std below RECENTRE_REL_STD of it) a second fit starts with
-the found lag as its only candidate — no interpolation — and reports from SWITCH_ROWS rows on; it is started
+the found lag as its only candidate — no interpolation — and reports from SWITCH_ROWS rows on, once its
+block sandwich is finite (more 0.5 s blocks than parameters); it is started
 again (at most MAX_RETARGETS times) when the search's lag moves more than RETARGET_REL from the one it uses.
 The reported std is the larger of the two fits' (the search's includes the lag's uncertainty). With
 ``[airframe] motor_lag = "given"`` there is one fit, on the given lag.
@@ -234,7 +235,11 @@ class CommandedInertiaIdentifier:
             self._search_std = np.sqrt(np.clip(np.diag(search.cov)[:3], 0.0, math.inf))
             self._maybe_retarget(search)
         if self._pending is not None and self._pending.samples >= SWITCH_ROWS:
-            self.fit, self._pending = self._pending, None
+            res = self._pending.solve(nominal)     # it reports once it has a finite uncertainty (enough blocks)
+            if res is not None and np.all(np.isfinite(np.diag(res.cov)[:3])):
+                self.fit, self._pending = self._pending, None
+                self._set_fit(res)
+                return
         res = search if self.fit is self._search else self.fit.solve(nominal)
         if res is not None:
             self._set_fit(res)
