@@ -5,7 +5,12 @@ the service's per-sample path joined by direct calls, the same bytes as over UDP
 ``gcs-estimator experiment --vehicle-config FILE`` tells it (sweeplab/setup.py: the vehicle file's airframe,
 never its mass or inertia). The realistic vehicles (configs/vehicles/px4_450.toml, ardupilot_250.toml) keep
 every realism section of their file on and ``[autopilot] kind = "none"`` (no [autopilot] section: the ground
-station commands the motors). Rig experiments fly the same airframe with ``[rig] mode = "educational"``.
+station commands the motors). Rig experiments fly the same airframe with ``[rig] mode = "educational"``. A
+vehicle with experiment files of its own (configs/experiments/<vehicle stem>/NAME.toml: guesses and gains
+scaled to it) flies those. What the service is told of a realistic vehicle — its thrust curve, that
+ACTUATOR_OUTPUT_STATUS carries commands, the full-pack voltage — follows its [actuators] and [battery]
+sections (gcs_estimator/config/vehicle_file.py); run on a tree without that (before issue 10) the same bench
+gives the starting line.
 
 Printed: one line per flight (signed error % of each reported parameter — ours, the batch least-squares
 reference on the same telemetry (sweeplab/reference.py), and the paper's law when ``--estimators`` has
@@ -45,11 +50,18 @@ def signed_pct(est: float, truth: float) -> float:
     return 100.0 * (est - truth) / abs(truth)
 
 
+def experiment_file(experiment: str, vehicle: str) -> str:
+    """configs/experiments/<vehicle stem>/<experiment>.toml when the vehicle has its own (guesses and gains
+    scaled to it, e.g. the 250 mm racer), else the shipped experiment."""
+    own = Path("experiments") / Path(vehicle).stem / f"{experiment}.toml"
+    return str(own) if (ROOT / "configs" / own).is_file() else experiment
+
+
 def fly(experiment: str, vehicle: str, seed: int, estimator: str, duration_s, service_config) -> dict:
     """One flight → {key: {ours, ref, paper, valid, truth}} for the experiment's reported keys, + wall, rtf."""
     t0 = time.perf_counter()
-    row = fly_run({"experiment": experiment, "vehicle": vehicle, "seed": seed, "estimator": estimator,
-                   "duration_s": duration_s}, service_config=service_config)
+    row = fly_run({"experiment": experiment_file(experiment, vehicle), "vehicle": vehicle, "seed": seed,
+                   "estimator": estimator, "duration_s": duration_s}, service_config=service_config)
     out = {"experiment": experiment, "vehicle": vehicle, "seed": seed, "estimator": estimator,
            "wall_s": time.perf_counter() - t0, "rtf": row["rtf"], "keys": {}}
     for k in KEYS:

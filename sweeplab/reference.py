@@ -2,7 +2,11 @@
 
 Per flight step (called by the in-process flight after the service's own step) the collector takes
 what the laws take — the filtered η, η̇, z, v_z of the service's filters and the thrusts the vehicle
-reports as applied — and builds the same filtered regressions the online identifiers use, then solves
+reports as applied (with ``[airframe] actuator_feedback = "commanded"``: the thrusts the reported commands
+give through the service's motor model at its *given* lag, control/actuation.py — so the reference is then
+the rigid-body model alone on those thrusts, without the commanded-output identifier's aerodynamic columns
+and identified lag: what those add shows as ours beating it) — and builds the same filtered regressions the
+online identifiers use, then solves
 each by batch least squares over the whole usable part of the flight (normal equations, accumulated
 per step: nothing but 3×3 sums is kept). The reference is what an offline fit of the same model to the
 same data gives; the sweep reports each law's error beside it (the ratio says how far the online law
@@ -27,7 +31,9 @@ import math
 import numpy as np
 
 from gcs_estimator.config.experiment import AXIS_NAMES
+from gcs_estimator.control.actuation import Actuation
 from gcs_estimator.control.mixer import Airframe, FastMixer
+from gcs_estimator.control.step_io import Measurement
 from gcs_estimator.laws.filtered_regressor import FilteredRegressor
 from gcs_estimator.laws.inertia import tau_eta_from_motor_thrusts_fast
 from gcs_estimator.laws.mass import G_M_S2
@@ -57,6 +63,8 @@ class BatchReference:
     def __init__(self, setup: FlightSetup) -> None:
         exp, af = setup.exp, setup.svc.airframe
         self._fmax = float(af.max_thrust_per_motor_n)
+        self._act = Actuation(af)
+        self._thrust = np.zeros(4)
         self._alloc = FastMixer(Airframe(af.arm_length_m, af.max_thrust_per_motor_n,
                                          af.yaw_moment_per_thrust_m)).allocation_rows
         self._airborne_z = exp.altitude.airborne_z_m
@@ -97,7 +105,10 @@ class BatchReference:
         eta, eta_dot = f.eta_rad, f.eta_dot_rad_s
         dt = float(sample[tm.DT_S])
         tau = proc.tau_s
-        thrust = sample[tm.MOTOR_FRAC] * self._fmax
+        thrust = self._thrust
+        self._act.thrusts(Measurement(eta, eta_dot, 0.0, 0.0, sample[tm.POS_NED_M], sample[tm.VEL_NED_M_S],
+                                      sample[tm.MOTOR_FRAC], float(sample[tm.BATTERY_V])), max(dt, 1e-6), thrust,
+                          gap=dt <= 0.0)
         z, vz = float(f.vertical_state[0]), float(f.vertical_state[1])
         airborne = z > self._airborne_z
         if dt <= 0.0:

@@ -18,13 +18,15 @@ Pure code; no I/O.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from gcs_estimator.config.service import AirframeConfig
 from gcs_estimator.control.step_io import Measurement
 from gcs_estimator.laws.motor_response import MotorResponse, commands_for_fractions, is_linear_curve, supply_scale
 
-__all__ = ["Actuation"]
+__all__ = ["Actuation", "motor_report"]
 
 
 class Actuation:
@@ -62,3 +64,27 @@ class Actuation:
         linear actuator without a reference voltage)."""
         if self._map:
             fractions[:] = commands_for_fractions(fractions, self.curve, self.supply)
+
+
+def _num(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def motor_report(actuation: Actuation, airframe: AirframeConfig, identifier=None) -> dict | None:
+    """estimates.json ``motor_response`` with commanded feedback (None with applied): the motor model used and
+    what the inertia identifier (laws/inertia_commanded.py, when the experiment has one) identified of it —
+    the lag up / down (with std; ``lag`` says "identified" or "given"), the rate damping and the constant body
+    torque (FRD)."""
+    if not actuation.commanded:
+        return None
+    out = {"actuator_feedback": "commanded", "thrust_curve": list(actuation.curve),
+           "thrust_reference_voltage_v": actuation.reference_v or None, "supply_scale": _num(actuation.supply),
+           "lag": "given", "tau_up_s": float(airframe.motor_time_constant_s), "tau_down_s": None}
+    if identifier is not None and hasattr(identifier, "tau_up_s"):
+        out.update(lag=airframe.motor_lag, tau_up_s=_num(identifier.tau_up_s), tau_down_s=_num(identifier.tau_down_s),
+                   tau_up_std_s=_num(identifier.tau_up_std_s), tau_down_std_s=_num(identifier.tau_down_std_s),
+                   tau_at_bound=bool(identifier.tau_at_bound),
+                   damping_n_m_s_rad=[_num(x) for x in identifier.damping_n_m_s_rad],
+                   constant_torque_n_m=[_num(x) for x in identifier.torque_n_m])
+    return out

@@ -109,7 +109,7 @@ class Flight:
                                        airframe.yaw_moment_per_thrust_m)
         self._fmax = float(airframe.max_thrust_per_motor_n)
         self._mixer = mixer.FastMixer(self.airframe)     # mix_info on plain floats (tests/test_mixer.py)
-        self._af = airframe
+        self.service_airframe = airframe
         self.actuation = Actuation(airframe)             # applied / commanded outputs, thrust curve, battery
         self._build_altitude(cfg)
 
@@ -185,7 +185,7 @@ class Flight:
             warmup_s=ic.warmup_s, rows=mask, rel_std_threshold=ic.rel_std_threshold)
         box = inertia_box_around(c.initial_guess_kg_m2, c.bounds_factor)
         if self.actuation.commanded:           # commanded outputs: the motor model inside the identifier
-            af = self._af
+            af = self.service_airframe
             motor = inertia_commanded.MotorModel(
                 self._fmax, tuple(af.thrust_curve), tuple(map(tuple, self._mixer.allocation_rows)),
                 af.motor_time_constant_s, fit_time_constant=af.motor_lag == "identified")

@@ -17,6 +17,7 @@ from gcs_estimator.config.service import ServiceConfig
 from confschema import dumps, to_dict
 from gcs_estimator.config.experiment import ExperimentConfig, to_toml
 from gcs_estimator.estimation.filters import StateFilters
+from gcs_estimator.control.actuation import motor_report
 from gcs_estimator.control.fallback import TILT_LIMIT_RAD, FallbackLander
 from gcs_estimator.control.flight import Flight
 from gcs_estimator.model.rotations import eta_dot_from_omega_floats
@@ -183,6 +184,8 @@ def estimates_extra(proc: StepProcessor, est: Estimates) -> dict:
             "gaps": proc.flight.gaps,
             "clock_restarts": proc.clock_restarts,
             "fallback": proc.fallback.reason if proc.fallback is not None else None,
+            "motor_response": motor_report(proc.flight.actuation, proc.flight.service_airframe,
+                                           proc.flight.inertia.identifier if proc.flight.inertia else None),
             "t_start_s": proc.t_start_s if proc.started else None}
 
 
