@@ -9,9 +9,11 @@
 4. The vehicle is stopped (SIGTERM, then SIGKILL) and its truth (DIR/vehicle/truth.json) is read.
 5. Estimate vs truth is printed.
 
-What the ground station learns from the vehicle file: only the airframe *geometry* an operator knows
-(arm length, max thrust per motor, yaw moment coefficient, motor time constant) replaces the
-``[airframe]`` of the service configuration; the file's mass and inertia are never passed on. The
+What the ground station learns from the vehicle file: only what an operator knows of the airframe — its
+*geometry* (arm length, max thrust per motor, yaw moment coefficient, motor time constant) and, for a
+realistic vehicle, its motor model and battery (the thrust curve, whether ACTUATOR_OUTPUT_STATUS carries
+commands, the full-pack voltage: config/vehicle_file.py) — replaces the ``[airframe]`` of the service
+configuration; the file's mass and inertia are never passed on. The
 truth (truth.json) is read only for the printed comparison and the plots, never by the laws.
 
 When the experiment's ``rig_mode`` differs from the vehicle file's ``[rig] mode`` (e.g. free_inertia

@@ -146,6 +146,7 @@ class StepProcessor:
         lander = self.fallback
         self.cmd = lander.step(float(s[_DT]), (yaw, pitch, roll), eta_dot, -s[tm.POS_NED_M.start + 2],
                                -s[tm.VEL_NED_M_S.start + 2])
+        self.flight.actuation.commands(self.cmd)      # its thrust fractions through the curve (a no-op if linear)
         if lander.landed:
             self.done = True
             self.end = ("error", f"fallback landing {lander.reason}; landed, motors cut")
