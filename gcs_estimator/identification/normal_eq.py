@@ -55,7 +55,7 @@ class BlockGrams:
         if not self.grams:
             return np.zeros((0, self.n_columns, self.n_columns))
         keep = [i for i, r in enumerate(self.rows) if r.sum() > 0]
-        return np.einsum("g,bgij->bij", np.asarray(w, dtype=float), np.stack([self.grams[i] for i in keep]))
+        return np.tensordot(np.stack([self.grams[i] for i in keep]), np.asarray(w, dtype=float), axes=([1], [0]))
 
 
 def solve_columns(G: np.ndarray, params: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
@@ -91,7 +91,7 @@ def sandwich_cov(G: np.ndarray, blocks: np.ndarray, M: np.ndarray, v: np.ndarray
     if B <= q:
         # too few blocks for a robust figure: say so through an infinite variance
         return np.full((q, q), np.inf), classical
-    g = np.einsum("ij,bjk,k->bi", M.T, blocks, v)       # (B, q): J_bᵀ r_b
+    g = (blocks @ v) @ M                                # (B, q): J_bᵀ r_b
     S = g.T @ g * (B / (B - q))
     cov = Hinv @ S @ Hinv
     d = np.diag_indices(q)

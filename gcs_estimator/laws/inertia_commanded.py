@@ -1,8 +1,8 @@
 """Inertia identification from *commanded* motor outputs (the service's ``[airframe] actuator_feedback =
 "commanded"``): the lag-aware identifier of laws/inertia.py with the motor response inside it, the rotor
-damping and a constant torque fitted beside the inertia, and the motor time constant identified by separable
-least squares over a τ grid — the method and the code of the passive pipeline (identification/fits.py,
-identification/normal_eq.py) on the active flight's filtered regressor.
+damping and the other aerodynamic torques fitted beside the inertia, and the motor lag (spin-up and
+spin-down) identified by separable least squares over a grid of lags — the method and the code of the passive
+pipeline (identification/fits.py, identification/normal_eq.py) on the active flight's filtered regressor.
 
 Model (η = (ψ, θ, φ); body FRD; p = (Ixx, Iyy, Izz)) with what a real multirotor adds to the rigid body
 (the aerodynamics of docs/vehicle-realism.md), each term linear in its coefficient:
@@ -27,11 +27,11 @@ each side over the same sample interval, as its trapezoid):
 
     Y_f p + H(W_ηᵀ A) (d, b, g, c, e) = H(τ_η(lag)),    A = ∂a/∂(d, b, g, c, e) (3 × 16, body axes)
 
-linear in θ = (p, d, b, g, c, e) for each lag; only the right side depends on the lag (S and T use the given
-lag's thrusts: small terms). The motor lag is a spin-up and a spin-down time constant (laws/motor_response.py).
+linear in θ = (p, d, b, c, g, e) for each lag; only the right side depends on the lag (S and T use the
+thrusts of one lag per fit — the given one for the search, its own for a fit on one lag: laws/lag_fit.py). The motor lag is a spin-up and a spin-down time constant (laws/motor_response.py).
 Every learning sample adds one row per used η row (the experiment's [inertia] rows) to the Gram matrix of a
 lag grid — [θ (19 columns), one right side per candidate] — and a solve every SOLVE_EVERY_S of learning reads
-the profile cost off it and refines its minimum (laws/lag_fit.py, laws/lag_profile.py: identification/fits.py
+the profile cost off it and refines its minimum (SEARCH_EVERY_S once another fit reports; laws/lag_fit.py, laws/lag_profile.py: identification/fits.py
 ``fit_rotational``'s method in two dimensions). That search runs on a coarse grid (τ_u 0–100 ms × spin-down
 ratios 0.5–3) for the whole flight: it finds the lag. Its inertia carries the interpolation error of the
 coarse cells (up to ~1 % where a torque is large and lag-sensitive: the yaw of a small racer), so once it has
@@ -45,7 +45,8 @@ The reported std is the larger of the two fits' (the search's includes the lag's
 Prior (laws/inertia.py's RLS prior, extended): p̂₀ with std ``initial_rel_std``·p̂₀, d around 0 with std
 DAMPING_PRIOR_PER_S·p̂₀, b around 0 with std TORQUE_PRIOR_N_M, g and c around 0 with std
 COUPLING_PRIOR, e around 0 with std OFFSET_PRIOR_M, added to the normal equations: what the flight
-does not excite stays at its guess and invalid. Without forgetting this is laws/inertia.py's RLS (batch least
+does not excite keeps the prior's uncertainty and is flagged invalid (its value is whatever the weak data and
+the prior leave: in a pitch-only run Ixx and Izz may sit at the projection box). Without forgetting this is laws/inertia.py's RLS (batch least
 squares with its prior) with more columns; with ``forgetting_time_s`` the Gram decays block by block.
 
 Uncertainty: the block sandwich (identification/normal_eq.py ``sandwich_cov``) with the Gauss–Newton columns
@@ -75,7 +76,8 @@ __all__ = ["MotorModel", "CommandedInertiaIdentifier", "N_THETA"]
 
 N_THETA = 19                 # p (3), d (3), b (3), c (6), g (2), e (2)
 N_SHARED = 12                # d, b, c: the columns of the motion alone (laws/lag_fit.py adds g, e)
-SOLVE_EVERY_S = 0.25         # s of learning between solves
+SOLVE_EVERY_S = 0.25         # s of learning between solves of the reporting fit
+SEARCH_EVERY_S = 1.0         # s of learning between solves of the search (its many right sides cost ~10 ms)
 MIN_ROWS = 250               # learning samples of the reporting fit before anything is valid (as laws/excitation.py)
 RECENTRE_MIN_ROWS = 1000     # rows of the search before its lag starts a fit of its own
 RECENTRE_REL_STD = 0.1       # ... and τ_u's std below this fraction of it
@@ -143,7 +145,7 @@ class CommandedInertiaIdentifier:
         self._valid = np.zeros(3, dtype=bool)
         self.learned_s = 0.0
         self.samples = 0
-        self._since_solve_s = 0.0
+        self._since_solve_s = self._since_search_s = 0.0
         self._reg = FilteredRegressor(config.bandwidth_rad_s)
         self.y_f = np.zeros((3, 3))
         self._warmup_s = config.warmup_s
@@ -193,6 +195,7 @@ class CommandedInertiaIdentifier:
             self.samples += 1
             self.learned_s += dt_s
             self._since_solve_s += dt_s
+            self._since_search_s += dt_s
             if self._since_solve_s >= SOLVE_EVERY_S:
                 self._since_solve_s = 0.0
                 self.solve()
@@ -229,7 +232,10 @@ class CommandedInertiaIdentifier:
     def solve(self) -> None:
         """Refit from every row so far (module docstring): the search, the fit on its lag, the switch."""
         nominal = self.config.residual_std_n_m
-        search = None if self._search is None else self._search.solve(nominal)
+        search = None
+        if self._search is not None and (self.fit is self._search or self._since_search_s >= SEARCH_EVERY_S):
+            self._since_search_s = 0.0
+            search = self._search.solve(nominal)
         if search is not None:
             self._lag_from(search)
             self._search_std = np.sqrt(np.clip(np.diag(search.cov)[:3], 0.0, math.inf))

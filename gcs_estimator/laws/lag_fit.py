@@ -55,6 +55,8 @@ class LagFit:
         self.n_theta = self._prior_mean.size
         self.n = self.n_theta + grid.size
         self.grams = BlockGrams(3, self.n, max_blocks=MAX_BLOCKS)
+        self._total = np.zeros((3, self.n, self.n))          # Σ of the closed blocks (= grams.total(), kept)
+        self._total_rows = np.zeros(3, dtype=np.int64)
         self._partial = np.zeros((3, self.n, self.n))
         self._partial_rows = np.zeros(3, dtype=np.int64)
         self._block_s = 0.0
@@ -104,7 +106,10 @@ class LagFit:
             if math.isfinite(forget_s):
                 lam = math.exp(-self._block_s / forget_s)
                 self.grams.grams = [g * lam for g in self.grams.grams]
+                self._total *= lam
             self.grams.add_gram(self._partial, self._partial_rows)
+            self._total += self._partial
+            self._total_rows += self._partial_rows
             self._partial = np.zeros_like(self._partial)
             self._partial_rows = np.zeros_like(self._partial_rows)
             self._block_s = 0.0
@@ -123,8 +128,7 @@ class LagFit:
     def solve(self, nominal_std: float) -> FitResult | None:
         """θ, its covariance and the lag from every row so far; None with too few rows. ``nominal_std``: the
         residual std of the first pass's weights."""
-        g3, rows = self.grams.total()
-        g3, rows = g3 + self._partial, rows + self._partial_rows
+        g3, rows = self._total + self._partial, self._total_rows + self._partial_rows
         n = self.n_theta
         if rows.sum() < 4 * n:
             return None
@@ -133,14 +137,14 @@ class LagFit:
         used = rows > 0
         w = np.where(used, 1.0 / nominal_std ** 2, 0.0)
         for _ in range(2):                         # weights from the residuals of the previous pass
-            gram = np.einsum("g,gij->ij", w, g3) + prior
+            gram = np.tensordot(w, g3, axes=1) + prior
             choice = best_lag(gram, params, n, self.grid)
             target = np.concatenate([np.zeros(n), choice.weights])
             theta, _ = solve_columns(gram, params, target)
             v = residual_vector(self.n, params, theta, target)
-            ms = np.einsum("i,gij,j->g", v, g3, v) / np.maximum(rows, 1)
+            ms = (g3 @ v) @ v / np.maximum(rows, 1)
             w = np.where(used, 1.0 / np.maximum(ms, 1e-12 * max(float(ms.max()), 1e-300)), 0.0)
-        gram = np.einsum("g,gij->ij", w, g3) + prior
+        gram = np.tensordot(w, g3, axes=1) + prior
         theta, _ = solve_columns(gram, params, target)
         v = residual_vector(self.n, params, theta, target)
         jac = np.zeros((self.n, n + len(choice.d_weights)))
@@ -149,7 +153,7 @@ class LagFit:
             jac[n:, n + c] = -dw
         blocks = self.grams.weighted_blocks(w)
         if self._partial_rows.sum() > 0:
-            blocks = np.concatenate([blocks, np.einsum("g,gij->ij", w, self._partial)[None]])
+            blocks = np.concatenate([blocks, np.tensordot(w, self._partial, axes=1)[None]])
         cov, _ = sandwich_cov(gram, blocks, jac, v, int(rows.sum()))
         return FitResult(theta, cov, choice)
 

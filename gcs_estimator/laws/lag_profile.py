@@ -134,8 +134,9 @@ def _minimise(q: np.ndarray, s_nodes, r_nodes, lo, hi, points: int = 41, rounds:
     best = (0.5 * (lo_s + hi_s), 0.5 * (lo_r + hi_r))
     for _ in range(rounds):
         ss, rr = np.linspace(lo_s, hi_s, points), np.linspace(lo_r, hi_r, points)
-        w = np.einsum("ai,bj->abij", _lagrange_rows(ss, s_nodes), _lagrange_rows(rr, r_nodes)).reshape(points, points, 9)
-        cost = np.einsum("abi,ij,abj->ab", w, q, w)
+        ws, wr = _lagrange_rows(ss, s_nodes), _lagrange_rows(rr, r_nodes)
+        w = (ws[:, None, :, None] * wr[None, :, None, :]).reshape(points, points, 9)
+        cost = np.sum((w @ q) * w, axis=-1)
         a, b = np.unravel_index(int(np.argmin(cost)), cost.shape)
         best = (float(ss[a]), float(rr[b]))
         ds, dr = (hi_s - lo_s) / (points - 1), (hi_r - lo_r) / (points - 1)
