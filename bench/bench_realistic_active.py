@@ -16,7 +16,8 @@ Printed: one line per flight (signed error % of each reported parameter — ours
 reference on the same telemetry (sweeplab/reference.py), and the paper's law when ``--estimators`` has
 ``paper`` (then the paper's law flies its loop in a flight of its own) — and ours' validity flag), then a
 table per experiment × vehicle: per parameter the errors of every seed, their median, and how many were
-flagged valid.
+flagged valid, and the median time to within 2 % for good (inertias: from the excitation start; mass: from the
+payload step; wind: from the start).
 
     .venv/bin/python bench/bench_realistic_active.py [--seeds 0 1 2] [--experiments free_inertia free_mass]
         [--vehicles vehicle.toml vehicles/px4_450.toml] [--estimators ours paper] [--duration-s S]
@@ -42,6 +43,7 @@ from sweeplab.tasks import fly_run  # noqa: E402
 EXPERIMENTS = ("free_inertia", "free_mass", "pitch_inertia", "roll_inertia", "rig_inertia", "wind", "mass_step")
 VEHICLES = ("vehicle.toml", "vehicles/px4_450.toml", "vehicles/ardupilot_250.toml")
 KEYS = ("ixx", "iyy", "izz", "mass", "wind_x", "wind_y", "wind_z")
+EXCITATION_START_S = 20.0      # every shipped inertia experiment's [excitation] start_s
 
 
 def signed_pct(est: float, truth: float) -> float:
@@ -72,8 +74,16 @@ def fly(experiment: str, vehicle: str, seed: int, estimator: str, duration_s, se
         out["keys"][k] = {"truth": tr, "ours": signed_pct(row[f"ours_{k}"], tr),
                           "ref": signed_pct(row[f"ref_{k}"], tr),
                           "paper": signed_pct(flown, tr) if estimator == "paper" else math.nan,
-                          "valid": bool(row[f"valid_{k}"])}
+                          "valid": bool(row[f"valid_{k}"]), "t2_s": _after_start(row[f"t2_ours_{k}"], k, row)}
     return out
+
+
+def _after_start(t2: float, key: str, row: dict) -> float:
+    """sweeplab's time to 2 % (flight s from the last change of the truth) → s from the excitation start for
+    the inertias (configs/experiments: 20 s), as is for mass (from the payload step) and wind (from the start)."""
+    if not math.isfinite(t2):
+        return math.nan
+    return t2 - EXCITATION_START_S if key in ("ixx", "iyy", "izz") else t2
 
 
 def _f(x: float) -> str:
@@ -112,18 +122,30 @@ def summary(results: list[dict]) -> list[dict]:
                 "ours_median": _median([r["keys"][k]["ours"] for r in ours_runs]),
                 "ours_max_abs": max((abs(r["keys"][k]["ours"]) for r in ours_runs), default=math.nan),
                 "ref_median": _median([r["keys"][k]["ref"] for r in ours_runs]),
+                "t2_median": _median([r["keys"][k].get("t2_s", math.nan) for r in ours_runs]),
+                "t2_never": sum(1 for r in ours_runs if not math.isfinite(r["keys"][k].get("t2_s", math.nan))),
                 "paper_median": _median([r["keys"][k]["paper"] for r in paper_runs]),
                 "valid": sum(r["keys"][k]["valid"] for r in ours_runs), "n": len(ours_runs)})
     return rows
 
 
+def _t2(r: dict) -> str:
+    """Median time to 2 % (s; inertias: from the excitation start, mass: from the payload step), and how many
+    seeds never settled within 2 %."""
+    if r.get("t2_never", 0) == r["n"]:
+        return "never"
+    med = r.get("t2_median", math.nan)
+    s = "—" if not math.isfinite(med) else f"{med:.1f}"
+    return s + (f" ({r['t2_never']} never)" if r.get("t2_never") else "")
+
+
 def format_table(rows: list[dict], markdown: bool) -> str:
-    head = ("experiment", "vehicle", "param", "ours per seed %", "ours median %", "max |ours| %", "ref median %",
-            "paper median %", "valid")
+    head = ("experiment", "vehicle", "param", "ours per seed %", "ours median %", "max |ours| %", "t2% median s",
+            "ref median %", "paper median %", "valid")
     lines = []
     cells = [[r["experiment"], r["vehicle"], r["key"], " ".join(_f(x) for x in r["ours"]), _f(r["ours_median"]),
-              "—" if not math.isfinite(r["ours_max_abs"]) else f"{r['ours_max_abs']:.2f}", _f(r["ref_median"]),
-              _f(r["paper_median"]), f"{r['valid']}/{r['n']}"] for r in rows]
+              "—" if not math.isfinite(r["ours_max_abs"]) else f"{r['ours_max_abs']:.2f}", _t2(r),
+              _f(r["ref_median"]), _f(r["paper_median"]), f"{r['valid']}/{r['n']}"] for r in rows]
     if markdown:
         lines.append("| " + " | ".join(head) + " |")
         lines.append("|" + "---|" * len(head))
