@@ -123,7 +123,7 @@ def summary(results: list[dict]) -> list[dict]:
                 "ours_max_abs": max((abs(r["keys"][k]["ours"]) for r in ours_runs), default=math.nan),
                 "ref_median": _median([r["keys"][k]["ref"] for r in ours_runs]),
                 "t2_median": _median([r["keys"][k].get("t2_s", math.nan) for r in ours_runs]),
-                "t2_never": sum(1 for r in ours_runs if not math.isfinite(r["keys"][k].get("t2_s", math.nan))),
+                "t2_never": sum(1 for r in ours_runs if "t2_s" in r["keys"][k] and not math.isfinite(r["keys"][k]["t2_s"])),
                 "paper_median": _median([r["keys"][k]["paper"] for r in paper_runs]),
                 "valid": sum(r["keys"][k]["valid"] for r in ours_runs), "n": len(ours_runs)})
     return rows
@@ -132,7 +132,7 @@ def summary(results: list[dict]) -> list[dict]:
 def _t2(r: dict) -> str:
     """Median time to 2 % (s; inertias: from the excitation start, mass: from the payload step), and how many
     seeds never settled within 2 %."""
-    if r.get("t2_never", 0) == r["n"]:
+    if r["n"] and r.get("t2_never", 0) == r["n"]:
         return "never"
     med = r.get("t2_median", math.nan)
     s = "—" if not math.isfinite(med) else f"{med:.1f}"
@@ -168,7 +168,11 @@ def main() -> int:
     ap.add_argument("--service-config", default=None, help="service TOML (default configs/service.toml)")
     ap.add_argument("--json", default=None, help="write every flight's figures here")
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--table-from", default=None, help="print the table of a --json file written before (no flights)")
     args = ap.parse_args()
+    if args.table_from:
+        print(format_table(summary(json.loads(Path(args.table_from).read_text())), args.markdown))
+        return 0
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_implementation()} "
           f"{platform.python_version()}; {len(args.experiments)} experiments × {len(args.vehicles)} vehicles × "
           f"{len(args.seeds)} seeds × {len(args.estimators)} estimators (in-process lockstep flights)", flush=True)
