@@ -33,9 +33,12 @@ class BlockGrams:
 
     def add(self, z_by_group: list[np.ndarray]) -> None:
         """One block: ``z_by_group[g]`` (rows, n_columns) are the used rows of group g."""
-        g = np.stack([z.T @ z for z in z_by_group])
-        self.grams.append(g)
-        self.rows.append(np.array([z.shape[0] for z in z_by_group], dtype=np.int64))
+        self.add_gram(np.stack([z.T @ z for z in z_by_group]), [z.shape[0] for z in z_by_group])
+
+    def add_gram(self, gram: np.ndarray, rows) -> None:
+        """One block already folded: ``gram`` (n_groups, n, n) = Σ zᵀz per group over ``rows`` (n_groups,) rows."""
+        self.grams.append(np.asarray(gram, dtype=float))
+        self.rows.append(np.asarray(rows, dtype=np.int64))
         if len(self.grams) > self.max_blocks:
             self.grams = [sum(self.grams[i:i + 2]) for i in range(0, len(self.grams), 2)]
             self.rows = [sum(self.rows[i:i + 2]) for i in range(0, len(self.rows), 2)]
@@ -52,7 +55,7 @@ class BlockGrams:
         if not self.grams:
             return np.zeros((0, self.n_columns, self.n_columns))
         keep = [i for i, r in enumerate(self.rows) if r.sum() > 0]
-        return np.einsum("g,bgij->bij", np.asarray(w, dtype=float), np.stack([self.grams[i] for i in keep]))
+        return np.tensordot(np.stack([self.grams[i] for i in keep]), np.asarray(w, dtype=float), axes=([1], [0]))
 
 
 def solve_columns(G: np.ndarray, params: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
@@ -88,7 +91,7 @@ def sandwich_cov(G: np.ndarray, blocks: np.ndarray, M: np.ndarray, v: np.ndarray
     if B <= q:
         # too few blocks for a robust figure: say so through an infinite variance
         return np.full((q, q), np.inf), classical
-    g = np.einsum("ij,bjk,k->bi", M.T, blocks, v)       # (B, q): J_bᵀ r_b
+    g = (blocks @ v) @ M                                # (B, q): J_bᵀ r_b
     S = g.T @ g * (B / (B - q))
     cov = Hinv @ S @ Hinv
     d = np.diag_indices(q)

@@ -17,6 +17,7 @@ from gcs_estimator.config.service import ServiceConfig
 from confschema import dumps, to_dict
 from gcs_estimator.config.experiment import ExperimentConfig, to_toml
 from gcs_estimator.estimation.filters import StateFilters
+from gcs_estimator.control.actuation import motor_report
 from gcs_estimator.control.fallback import TILT_LIMIT_RAD, FallbackLander
 from gcs_estimator.control.flight import Flight
 from gcs_estimator.model.rotations import eta_dot_from_omega_floats
@@ -101,7 +102,8 @@ class StepProcessor:
         f = self.filters
         vz = f.vertical_state
         m = Measurement(f.eta_rad, f.eta_dot_rad_s, float(vz[0]), float(vz[1]),
-                        sample[tm.POS_NED_M], sample[tm.VEL_NED_M_S], sample[tm.MOTOR_FRAC])
+                        sample[tm.POS_NED_M], sample[tm.VEL_NED_M_S], sample[tm.MOTOR_FRAC],
+                        float(sample[tm.BATTERY_V]))
         # the tilt limit needs both the filtered and the measured attitude beyond it: a filter extrapolating
         # across a telemetry gap (the bad-link test saw 46.9°) must not hand a level vehicle to the lander
         rpy = sample[tm.RPY_RAD]
@@ -144,6 +146,7 @@ class StepProcessor:
         lander = self.fallback
         self.cmd = lander.step(float(s[_DT]), (yaw, pitch, roll), eta_dot, -s[tm.POS_NED_M.start + 2],
                                -s[tm.VEL_NED_M_S.start + 2])
+        self.flight.actuation.commands(self.cmd)      # its thrust fractions through the curve (a no-op if linear)
         if lander.landed:
             self.done = True
             self.end = ("error", f"fallback landing {lander.reason}; landed, motors cut")
@@ -182,6 +185,8 @@ def estimates_extra(proc: StepProcessor, est: Estimates) -> dict:
             "gaps": proc.flight.gaps,
             "clock_restarts": proc.clock_restarts,
             "fallback": proc.fallback.reason if proc.fallback is not None else None,
+            "motor_response": motor_report(proc.flight.actuation, proc.flight.service_airframe,
+                                           proc.flight.inertia.identifier if proc.flight.inertia else None),
             "t_start_s": proc.t_start_s if proc.started else None}
 
 
