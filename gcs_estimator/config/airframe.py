@@ -189,11 +189,3 @@ def load_airframe(path: str | Path) -> Airframe:
     """Read and validate an airframe TOML file."""
     return parse_airframe(read_toml(path, "airframe"), str(Path(path)))
 
-
-def require_readable_motor_model(af: Airframe, path: str | Path) -> None:
-    """ConfigError (one line) for a motor model the ways in cannot feed yet: rotor speed (model = "rpm") is
-    identified by the pipeline (identification/rotor.py) but not yet read from live telemetry or logs."""
-    if af.motor.model == "rpm":
-        raise ConfigError(f"{path}: [motor] model = \"rpm\": rotor speed is not read from live telemetry or logs "
-                          "yet (docs/identification.md); use model = \"curve\"")
-

@@ -9,9 +9,13 @@ constant and a result can be read at any time.
 
 Topics (seconds on the vehicle's clock, one row of values each): ``imu`` (gyro x, y, z rad/s, accel x, y,
 z m/s², FRD), ``outputs`` (motor outputs in the airframe's units), ``position`` (NED down m), ``attitude``
-(roll, pitch, yaw rad), ``voltage`` (battery V), ``landed`` (MAV_LANDED_STATE), ``armed`` (1/0). The last two
-are what a live link has and a log often lacks: they decide whether the vehicle is airborne. The voltage
-scales the thrust as in the batch pipeline (battery.py), interpolated and held at its ends.
+(roll, pitch, yaw rad), ``voltage`` (battery V), ``landed`` (MAV_LANDED_STATE), ``armed`` (1/0), ``rotor`` (rpm
+per motor, the rpm motor model). ``landed`` and ``armed`` are what a live link has and a log often lacks: they
+decide whether the vehicle is airborne. The voltage scales the thrust as in the batch pipeline (battery.py),
+interpolated and held at its ends. With the rpm model the rows are those of the batch pipeline's rotor view
+(rotor.py): the rotor speed cubic-spline interpolated (dataset.rotor_on_grid over the chunk's window; a chunk
+waits for two rotor samples past its end), (ω/RPM_REF)² as applied thrust; the commanded outputs, when heard,
+only say when a motor saturates.
 
 The grid: the IMU's period over its first ``calib_samples`` samples (restarted while nothing was used yet
 when the period changes, e.g. once the stream rate asked for takes effect), from the first of them; then
@@ -36,9 +40,11 @@ import numpy as np
 from gcs_estimator.config.airframe import Airframe
 from gcs_estimator.identification import battery as bat
 from gcs_estimator.identification import results as R
-from gcs_estimator.identification.dataset import IMU_MAX_GAP_PERIODS, LogTopics, flight_data
+from gcs_estimator.identification import rotor
+from gcs_estimator.identification.dataset import IMU_MAX_GAP_PERIODS, LogTopics, flight_data, rotor_on_grid
 from gcs_estimator.identification.filters import guard_rows
 from gcs_estimator.identification.fits import tau_grid
+from gcs_estimator.identification.live_buffer import Buffer, median_period as _median_period
 from gcs_estimator.identification.motor import normalized_command, saturated, thrust_fraction
 from gcs_estimator.identification.normal_eq import BlockGrams
 from gcs_estimator.identification.pipeline import IdentifyOptions, _assemble, diagnostics_from, fit_grams
@@ -61,53 +67,6 @@ class LiveOptions:
     noise_rows_max: int = 200_000  # second differences kept for the gyro noise (then every other one)
 
 
-class Buffer:
-    """A growing (t, values) record of one topic, amortised O(1) appends."""
-
-    def __init__(self, width: int, capacity: int = 4096) -> None:
-        self.t = np.empty(capacity)
-        self.v = np.empty((capacity, width))
-        self.n = 0
-
-    def append(self, t: float, values) -> None:
-        if self.n == self.t.shape[0]:
-            self.t = np.concatenate([self.t, np.empty_like(self.t)])
-            self.v = np.concatenate([self.v, np.empty_like(self.v)])
-        self.t[self.n] = t
-        self.v[self.n] = values
-        self.n += 1
-
-    @property
-    def last_t(self) -> float:
-        return float(self.t[self.n - 1]) if self.n else -math.inf
-
-    def window(self, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
-        t = self.t[:self.n]
-        i0 = max(int(np.searchsorted(t, t0, side="left")) - 1, 0)
-        i1 = min(int(np.searchsorted(t, t1, side="right")) + 1, self.n)
-        return t[i0:i1], self.v[i0:i1]
-
-    def since(self, t0: float) -> tuple[np.ndarray, np.ndarray]:
-        i0 = max(int(np.searchsorted(self.t[:self.n], t0, side="left")) - 1, 0)
-        return self.t[i0:self.n], self.v[i0:self.n]
-
-    def held(self, grid: np.ndarray) -> np.ndarray:
-        """The first column held from each sample to the next (a state), NaN before the first."""
-        i = np.searchsorted(self.t[:self.n], grid, side="right") - 1
-        return np.where(i >= 0, self.v[np.maximum(i, 0), 0], np.nan)
-
-    def at(self, t: float) -> float | None:
-        """The held value at t (the last sample at or before it), None before the first."""
-        i = int(np.searchsorted(self.t[:self.n], t, side="right")) - 1
-        return float(self.v[i, 0]) if i >= 0 else None
-
-
-def _median_period(t: np.ndarray) -> float:
-    d = np.diff(t)
-    d = d[d > 0]
-    return float(np.median(d)) if d.size else math.nan
-
-
 class LiveIdentifier:
     """One vehicle's identification as its telemetry arrives (see the module docstring)."""
 
@@ -116,6 +75,9 @@ class LiveIdentifier:
         self.af, self.opts, self.live = af, opts, live
         self.buf = {k: Buffer(w) for k, w in TOPICS.items()}
         self.buf["outputs"] = Buffer(af.n_rotors)
+        self.buf["rotor"] = Buffer(af.n_rotors)
+        self.rpm = rotor.uses_rpm(af)
+        self.model = rotor.view_airframe(af) if self.rpm else af      # the airframe the rows are built with
         self.t0 = self.dt = math.nan
         self.rows_done = 0
         self._reset_fit()
@@ -136,7 +98,7 @@ class LiveIdentifier:
 
     # --- grid and chunks --------------------------------------------------------------------
     def _reset_fit(self) -> None:
-        af, opts = self.af, self.opts
+        af, opts = self.model, self.opts
         self.applied = af.motor.actuator_feedback == "applied"
         if self.applied or af.motor.time_constant_s is not None:
             self.grid_s = np.array([0.0 if self.applied else af.motor.time_constant_s])
@@ -171,7 +133,7 @@ class LiveIdentifier:
         self.clock = ClockTrack(self.t0, self.dt)
         self._clock_n = 0
         self._reset_fit()
-        self.rows = RegressorRows(self.af.torque_matrix_m(), self.af.motor.thrust_curve, self.grid_s, dt,
+        self.rows = RegressorRows(self.af.torque_matrix_m(), self.model.motor.thrust_curve, self.grid_s, dt,
                                   self.opts.bandwidth_rad_s, guard_rows(self.opts.bandwidth_rad_s, dt))
         self._ground = None
         return True
@@ -182,9 +144,10 @@ class LiveIdentifier:
             return False
         if final:
             return True
-        for name in ("outputs", "position", "attitude", "voltage"):
+        for name in ("outputs", "position", "attitude", "voltage", "rotor"):
             b = self.buf[name]
-            if b.n and b.last_t < t_end and imu_last - b.last_t < self.live.topic_late_s:
+            need = t_end + (2.0 * _median_period(b.t[max(0, b.n - 50):b.n]) if name == "rotor" and b.n > 2 else 0.0)
+            if b.n and b.last_t < need and imu_last - b.last_t < self.live.topic_late_s:
                 return False
         return True
 
@@ -272,7 +235,7 @@ class LiveIdentifier:
         if self.buf["position"].n and math.isfinite(self._ground):
             z, ok = self._series("position", grid, False, math.inf)
             crit.append(ok & (-(z[:, 0] - self._ground) > self.opts.airborne_height_m))
-        f_sum = thrust_fraction(x, self.af.motor.thrust_curve).sum(axis=1)
+        f_sum = thrust_fraction(x, self.model.motor.thrust_curve).sum(axis=1)
         self._fsum_hist.append(f_sum[::10].copy())
         if crit:
             return np.logical_and.reduce(crit)
@@ -292,10 +255,13 @@ class LiveIdentifier:
             out, out_ok = np.zeros((grid.size, self.af.n_rotors)), np.zeros(grid.size, bool)
         imu = self._fill(imu, imu_ok)
         x = normalized_command(out, self.af.motor)
-        air = self._airborne(grid, x)
         sat = saturated(x)
+        if self.rpm:
+            sat &= out_ok
+            x, out_ok = self._rotor_chunk(grid)
+        air = self._airborne(grid, x)
         good = imu_ok & out_ok & air & ~sat
-        w = applied_mean_weight(self.af.motor.time_constant_s, self.dt) if self.applied else None
+        w = applied_mean_weight(self.model.motor.time_constant_s, self.dt) if self.applied else None
         iv = intervals(imu[:, :3], imu[:, 3:], x, good, self.dt, applied_weight=w, supply=self._supply(grid, air))
         rot, trans, _ = self.rows(iv)
         self.g_rot.add(rot)
@@ -307,6 +273,15 @@ class LiveIdentifier:
         self.saturated_airborne_rows += int((air[:n] & sat[:n]).sum())
         self._keep_noise(imu[:, :3], good)
 
+    def _rotor_chunk(self, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The rpm view's outputs (ω/RPM_REF)² on the chunk's grid and where they are valid."""
+        W = self.live.window_s
+        t, v = self.buf["rotor"].window(grid[0] - W, grid[-1] + W)
+        rpm, ok = rotor_on_grid(Series(t, v), grid) if t.size >= 2 else (None, None)
+        if rpm is None:
+            return np.zeros((grid.size, self.af.n_rotors)), np.zeros(grid.size, bool)
+        return rotor.fractions(rpm), ok
+
     def _supply(self, grid: np.ndarray, air: np.ndarray) -> np.ndarray | None:
         """The battery's thrust factor on the chunk's grid (None: not corrected)."""
         if self.buf["voltage"].n == 0:
@@ -317,6 +292,7 @@ class LiveIdentifier:
         return self.battery.stats(self.voltage_source)
 
     voltage_source = ""
+    rotor_source = ""
 
     def _keep_noise(self, gyro: np.ndarray, good: np.ndarray) -> None:
         d2 = np.diff(gyro, n=2, axis=0)
@@ -337,6 +313,8 @@ class LiveIdentifier:
         return 1.4826 * mad / math.sqrt(6.0)
 
     def missing(self) -> str:
+        if self.rpm:
+            return "" if self.buf["rotor"].n else "no rotor speed heard (RAW_RPM or ESC_TELEMETRY_1_TO_4)"
         b = self.buf["outputs"]
         if b.n == 0:
             return "no actuator outputs heard"
@@ -350,13 +328,15 @@ class LiveIdentifier:
         missing = self.missing()
         if not math.isfinite(dt) or missing:
             why = missing or "no IMU samples yet"
-            res = _assemble(self.af, self.opts, None, None, {"imu_rate_hz": 1.0 / dt if dt > 0 else math.nan},
+            res = _assemble(self.model, self.opts, None, None, {"imu_rate_hz": 1.0 / dt if dt > 0 else math.nan},
                             f"{why}: cannot identify", missing)
         else:
             diag = diagnostics_from(self.g_rot, self.gyro_noise_std(), dt, self.airborne_rows,
                                     self.saturated_airborne_rows, self.opts)
             diag["battery"] = self.battery_stats()
-            res = fit_grams(self.af, self.opts, self.g_rot, self.g_tr, self.grid_s, self.fit_tau, diag)
+            res = fit_grams(self.model, self.opts, self.g_rot, self.g_tr, self.grid_s, self.fit_tau, diag)
+        if self.rpm:
+            res = rotor.to_rpm_result(res, self.af, self.rotor_source)
         self._cached, self._cached_rows = res, self.rows_done
         return res
 
@@ -382,6 +362,7 @@ class LiveIdentifier:
             period = _median_period(ob.t[:ob.n])
             out.outputs = series("outputs", True, OUTPUT_GAP_PERIODS * period if period > 0 else math.inf)
             out.output_kind = self.af.motor.command
+        out.rotor, out.rotor_source = series("rotor"), self.rotor_source
         return out
 
     def flight_data(self):

@@ -7,8 +7,9 @@ so neither is modelled: the pipeline is fed x_i = (ω_i / RPM_REF)² as "applied
 linear thrust curve, and its thrust scale T_max is k·RPM_REF². What is left between the rotor speed and the
 thrust is the telemetry's own timing: samples at 10–50 Hz, interpolated onto the IMU clock, and stamped
 when the message was heard, not when the ESC measured (up to one telemetry period late). That lag is
-identified like a motor lag (first order, on the τ grid) unless ``time_constant_s`` gives it; with rpm the
-identified "motor time constant" is the telemetry's delay, not the motor's.
+not modelled (no lag is fitted: the rotor speed is taken as applied thrust); a stamp late by d reads the
+torque late and biases the inertia low (tests/test_identification_rpm.py), which is why ``listen`` asks for
+the rotor-speed stream at the IMU's rate (a sample is then heard within one IMU period of when it was taken).
 
 Saturation is still judged from the commanded outputs when the log has them (a rotor speed near its
 maximum is not a limit the model knows).
@@ -42,20 +43,30 @@ def missing_reason(data: FlightData, af: Airframe) -> str:
     return ""
 
 
+def view_airframe(af: Airframe) -> Airframe:
+    """The airframe as the curve pipeline reads an rpm one: outputs (ω/RPM_REF)² "applied", a linear curve,
+    T_max = k·RPM_REF², no battery correction."""
+    k = af.motor.thrust_per_rpm2
+    motor = dataclasses.replace(af.motor, command="normalized", thrust_curve=LINEAR, thrust_voltage_v=None,
+                                actuator_feedback="applied", time_constant_s=None)
+    return dataclasses.replace(af, motor=motor, max_thrust_per_motor_n=None if k is None else k * RPM_REF ** 2)
+
+
+def fractions(rpm: np.ndarray) -> np.ndarray:
+    """Rotor speeds (rpm) → the view's outputs (ω/RPM_REF)²."""
+    return (np.asarray(rpm, dtype=float) / RPM_REF) ** 2
+
+
 def thrust_view(data: FlightData, af: Airframe) -> tuple[FlightData, Airframe]:
-    """The flight and the airframe as the curve pipeline reads them: outputs (ω/RPM_REF)², a linear curve,
-    T_max = k·RPM_REF², no battery correction; saturation from the commanded outputs when logged."""
+    """The flight and the airframe as the curve pipeline reads them (:func:`view_airframe`); saturation from
+    the commanded outputs when logged."""
     n = af.n_rotors
-    x = (data.rotor_rpm[:, :n] / RPM_REF) ** 2
+    x = fractions(data.rotor_rpm[:, :n])
     sat = np.zeros(data.n, dtype=bool)
     ok = data.rotor_ok.copy()
     if data.outputs is not None and data.outputs.shape[1] >= n:
         sat = saturated(normalized_command(data.outputs[:, :n], af.motor))
-    k = af.motor.thrust_per_rpm2
-    motor = dataclasses.replace(af.motor, command="normalized", thrust_curve=LINEAR, thrust_voltage_v=None,
-                                actuator_feedback="applied", time_constant_s=None)
-    view = dataclasses.replace(af, motor=motor, max_thrust_per_motor_n=None if k is None else k * RPM_REF ** 2)
-    return dataclasses.replace(data, outputs=x, outputs_ok=ok, saturated=sat, voltage_v=None), view
+    return dataclasses.replace(data, outputs=x, outputs_ok=ok, saturated=sat, voltage_v=None), view_airframe(af)
 
 
 def to_rpm_result(res: R.IdentificationResult, af: Airframe, source: str) -> R.IdentificationResult:

@@ -11,8 +11,10 @@ The same messages, units and rules as the tlog reader (gcs_estimator/logs/tlog.p
 - battery voltage: SYS_STATUS voltage_battery (mV; UINT16_MAX unknown) — else, while no SYS_STATUS has
   carried one, BATTERY_STATUS id 0: the sum of its cells ``voltages`` (mV; UINT16_MAX unused, as PX4 sends
   the pack's voltage in cell 0) and ``voltages_ext`` (0 unused);
-- the landed state (EXTENDED_SYS_STATE), armed flag (HEARTBEAT) and the battery voltage carry no time stamp:
-  they are put at the vehicle time of the last stamped message heard before them.
+- rotor speed (``rotor``, for an airframe with the rpm motor model): RAW_RPM index/frequency (one message per
+  motor), else ESC_TELEMETRY_1_TO_4 rpm (logs/rotor_speed.py: one row per ESC sample, repetitions dropped);
+- the landed state (EXTENDED_SYS_STATE), armed flag (HEARTBEAT), the battery voltage and the rotor speed carry no
+  time stamp: they are put at the vehicle time of the last stamped message heard before them.
 
 Time is each message's own stamp, never the arrival time: uint32 counters are unwrapped; a uint32 µs clock
 that wrapped before listening began is shifted by whole periods onto the IMU's; a topic stamped in UNIX time
@@ -25,7 +27,8 @@ from __future__ import annotations
 import collections
 import math
 
-from gcs_estimator.link.listener import Item, M
+from gcs_estimator.link.listener import Item, M, apm
+from gcs_estimator.logs import rotor_speed as rs
 from gcs_estimator.logs.common import (EPOCH_US, MG_TO_M_S2, MRAD_TO_RAD, battery_status_voltage_v,
                                        sys_status_voltage_v)
 
@@ -76,8 +79,10 @@ class RateMeter:
 class TopicDecoder:
     """Feeds ``sink(topic, t_s, values)`` from one vehicle's :class:`~gcs_estimator.link.listener.Item` s."""
 
-    def __init__(self, sink, command: str, n_outputs: int) -> None:
+    def __init__(self, sink, command: str, n_outputs: int, rotor: bool = False) -> None:
         self.sink, self.command, self.n = sink, command, n_outputs
+        self.rotor = {rs.RAW_RPM: rs.RotorRows(n_outputs), rs.ESC_TELEMETRY: rs.RotorRows(n_outputs)} if rotor else {}
+        self.rotor_source = ""
         self.imu_id: int | None = None
         self.imu_count = 0
         self.vehicle_time_s = math.nan           # the IMU clock's latest (what the stop rules count)
@@ -154,6 +159,8 @@ class TopicDecoder:
         elif mid == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
             if math.isfinite(self._latest_stamp):
                 self.sink("landed", self._latest_stamp, (float(it.msg.landed_state),))
+        elif mid in (M.MAVLINK_MSG_ID_RAW_RPM, apm.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4):
+            self._rotor(it)
         elif mid in (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_BATTERY_STATUS):
             self._voltage(it)
         elif mid == M.MAVLINK_MSG_ID_HEARTBEAT:
@@ -176,6 +183,19 @@ class TopicDecoder:
         self.voltage_source = name
         self.rates[name.split()[0]].add(self._latest_stamp)
         self.sink("voltage", self._latest_stamp, (v,))
+
+    def _rotor(self, it: Item) -> None:
+        """RAW_RPM is used when heard (ESC_TELEMETRY_1_TO_4 then ignored); each row at the time it was heard."""
+        name = rs.RAW_RPM if it.msg_id == M.MAVLINK_MSG_ID_RAW_RPM else rs.ESC_TELEMETRY
+        if not self.rotor or not math.isfinite(self._latest_stamp) or self.rotor_source not in ("", name):
+            return
+        t, v = self._latest_stamp, it.values
+        rows = self.rotor[name]
+        row = rows.one(t, int(v[0]), float(v[1])) if name == rs.RAW_RPM else rows.whole(t, v)
+        if row is not None:
+            self.rotor_source = name
+            self.rates[name].add(t)
+            self.sink("rotor", t, row)
 
     def _wrap_align(self, t: float) -> float:
         """A uint32 µs clock that wrapped before listening began: whole periods onto the IMU's (since boot)."""

@@ -67,6 +67,8 @@ LEAN = {
     M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: ("time_usec", *(f"actuator[{i}]" for i in range(16))),
     M.MAVLINK_MSG_ID_ATTITUDE: ("time_boot_ms", "roll", "pitch", "yaw"),
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: ("time_boot_ms", "z", "vz"),
+    M.MAVLINK_MSG_ID_RAW_RPM: ("index", "frequency"),
+    apm.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4: tuple(f"rpm[{i}]" for i in range(4)),
 }
 # what the estimation (listen_topics.py) and --excite take from a vehicle: only from its autopilot component
 TELEMETRY = frozenset(LEAN) | {M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE}
@@ -75,7 +77,7 @@ _FAST_TYPES = (M.MAVLink_heartbeat_message, M.MAVLink_sys_status_message, M.MAVL
                M.MAVLink_actuator_output_status_message, M.MAVLink_command_ack_message,
                M.MAVLink_servo_output_raw_message, M.MAVLink_scaled_imu_message, M.MAVLink_raw_imu_message,
                M.MAVLink_extended_sys_state_message, M.MAVLink_attitude_quaternion_message,
-               M.MAVLink_battery_status_message)
+               M.MAVLink_battery_status_message, M.MAVLink_raw_rpm_message, apm.MAVLink_esc_telemetry_1_to_4_message)
 
 
 def _lean_getter(fields: tuple[str, ...]):

@@ -7,8 +7,12 @@ COMMAND_ACK names the command, not the message), each re-sent after ``ack_timeou
 Fallbacks: an IMU message that is refused is replaced by the next kind (HIGHRES_IMU → SCALED_IMU →
 RAW_IMU); on an ArduPilot vehicle, messages refused or unanswered are asked for with REQUEST_DATA_STREAM
 (ArduCopter's groups: RAW_SENSORS has RAW_IMU, RC_CHANNELS SERVO_OUTPUT_RAW, POSITION LOCAL_POSITION_NED,
-EXTRA1 ATTITUDE, EXTENDED_STATUS SYS_STATUS and EXTENDED_SYS_STATE), which has no answer: whether it worked
-shows in the measured rates. SYS_STATUS carries the battery voltage (the thrust's scale, battery.py): 10 Hz.
+EXTRA1 ATTITUDE, EXTENDED_STATUS SYS_STATUS and EXTENDED_SYS_STATE, EXTRA3 ESC_TELEMETRY_1_TO_4), which has no
+answer: whether it worked shows in the measured rates. SYS_STATUS carries the battery voltage (the thrust's
+scale, battery.py): 10 Hz. With the rpm motor model, the rotor speed (RAW_RPM; ESC_TELEMETRY_1_TO_4 from
+ArduPilot) at the IMU's rate: the ESC samples at 10–50 Hz, a faster stream repeats each sample until the next
+one (the repetitions are dropped, logs/rotor_speed.py), so a sample is heard within one IMU period of when the
+vehicle had it, and its time stamp (when heard) is that late at most.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from dataclasses import dataclass
 from gcs_estimator.link.listener import M
 
 CMD = M.MAV_CMD_SET_MESSAGE_INTERVAL
+ESC_TELEMETRY_ID = 11030          # ardupilotmega.xml ESC_TELEMETRY_1_TO_4
 IMU_FALLBACK = {M.MAVLINK_MSG_ID_HIGHRES_IMU: M.MAVLINK_MSG_ID_SCALED_IMU,
                 M.MAVLINK_MSG_ID_SCALED_IMU: M.MAVLINK_MSG_ID_RAW_IMU}
 DATA_STREAM = {M.MAVLINK_MSG_ID_RAW_IMU: M.MAV_DATA_STREAM_RAW_SENSORS,
@@ -27,7 +32,8 @@ DATA_STREAM = {M.MAVLINK_MSG_ID_RAW_IMU: M.MAV_DATA_STREAM_RAW_SENSORS,
                M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: M.MAV_DATA_STREAM_POSITION,
                M.MAVLINK_MSG_ID_ATTITUDE: M.MAV_DATA_STREAM_EXTRA1,
                M.MAVLINK_MSG_ID_SYS_STATUS: M.MAV_DATA_STREAM_EXTENDED_STATUS,
-               M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: M.MAV_DATA_STREAM_EXTENDED_STATUS}
+               M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: M.MAV_DATA_STREAM_EXTENDED_STATUS,
+               ESC_TELEMETRY_ID: M.MAV_DATA_STREAM_EXTRA3}
 
 
 def msg_name(msg_id: int) -> str:
@@ -38,14 +44,19 @@ def msg_name(msg_id: int) -> str:
 VOLTAGE_HZ = 10.0
 
 
-def wanted_streams(autopilot: int | None, command: str, imu_hz: float, slow_hz: float = 50.0) -> dict[int, float]:
+def wanted_streams(autopilot: int | None, command: str, imu_hz: float, slow_hz: float = 50.0,
+                   rotor: bool = False) -> dict[int, float]:
     """Message id → rate (Hz) for a vehicle whose HEARTBEAT says ``autopilot`` and an airframe whose outputs
-    are ``command`` ("pwm" | "normalized")."""
-    imu = M.MAVLINK_MSG_ID_RAW_IMU if autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA else M.MAVLINK_MSG_ID_HIGHRES_IMU
+    are ``command`` ("pwm" | "normalized"); ``rotor``: the airframe's thrust is the rotor speed (rpm model)."""
+    ardupilot = autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA
+    imu = M.MAVLINK_MSG_ID_RAW_IMU if ardupilot else M.MAVLINK_MSG_ID_HIGHRES_IMU
     out = M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW if command == "pwm" else M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS
-    return {imu: imu_hz, out: imu_hz, M.MAVLINK_MSG_ID_ATTITUDE: slow_hz,
+    want = {imu: imu_hz, out: imu_hz, M.MAVLINK_MSG_ID_ATTITUDE: slow_hz,
             M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: slow_hz, M.MAVLINK_MSG_ID_SYS_STATUS: VOLTAGE_HZ,
             M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0}
+    if rotor:
+        want[ESC_TELEMETRY_ID if ardupilot else M.MAVLINK_MSG_ID_RAW_RPM] = imu_hz
+    return want
 
 
 @dataclass

@@ -5,7 +5,9 @@ Records (first instance), time from each record's own TimeUS (µs since boot; Ti
 - ATT: Roll, Pitch, Yaw degrees;
 - position: XKF1 (core 0) PD m (NED down) — else NKF1 PD — else POS RelHomeAlt m (up);
 - outputs: RCOU C1..Cn, PWM µs (command = "pwm"; DataFlash logs no normalized outputs);
-- battery voltage: BAT (instance 0: ``Inst``, ``Instance`` in older logs) Volt, V.
+- battery voltage: BAT (instance 0: ``Inst``, ``Instance`` in older logs) Volt, V;
+- rotor speed (the rpm motor model): ESC RPM (rpm) per ``Instance`` (0-based, motor order), one record per ESC;
+  a row of every motor takes the TimeUS of its first record (logs/rotor_speed.py).
 """
 
 from __future__ import annotations
@@ -17,9 +19,10 @@ import numpy as np
 
 from gcs_estimator.identification.dataset import LogTopics
 from gcs_estimator.identification.resample import Series, median_period_s
+from gcs_estimator.logs import rotor_speed as rs
 from gcs_estimator.logs.common import imu_series
 
-WANTED = {"IMU", "ATT", "RCOU", "XKF1", "NKF1", "POS", "BAT"}
+WANTED = {"IMU", "ATT", "RCOU", "XKF1", "NKF1", "POS", "BAT", "ESC"}
 OUTPUT_GAP_PERIODS = 5.0
 
 
@@ -52,6 +55,17 @@ def _collect(path: Path) -> dict[str, list]:
     return out
 
 
+def _rotor(ms: list, out: LogTopics, n: int) -> None:
+    rows = rs.RotorRows(n, dedupe=False)
+    for m in ms:
+        if hasattr(m, "RPM") and hasattr(m, "Instance"):
+            rows.one(_time_s(m), int(m.Instance), float(m.RPM))
+    s = rows.series()
+    if s is not None:
+        out.rotor, out.rotor_source = s, "ESC RPM"
+        out.source += f", {rs.source_line('ESC', s)}"
+
+
 def read_dataflash(path: Path, command: str, n_outputs: int) -> LogTopics:
     recs = _collect(path)
     out = LogTopics(source="DataFlash ")
@@ -78,6 +92,7 @@ def read_dataflash(path: Path, command: str, n_outputs: int) -> LogTopics:
         out.voltage = Series(np.array([_time_s(m) for m in bats]), np.array([[m.Volt] for m in bats], dtype=float))
         out.voltage_source = "BAT Volt"
         out.source += ", BAT (battery voltage)"
+    _rotor(recs.get("ESC", []), out, n_outputs)
     if command != "pwm":
         out.missing.append("no actuator outputs in LOG: DataFlash logs PWM (RCOU) only, the airframe says "
                            "command = 'normalized' (use command = 'pwm' with pwm_min_us / pwm_max_us)")

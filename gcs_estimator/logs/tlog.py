@@ -7,7 +7,8 @@ The vehicle is the system id that sends the most IMU messages. Messages and unit
 - outputs: ACTUATOR_OUTPUT_STATUS actuator[0..] (time_usec; normalized) for command = "normalized",
   SERVO_OUTPUT_RAW servo1_raw.. (time_usec, uint32; µs; port 0 = outputs 1–8, port 1 = 9–16) for "pwm";
 - battery voltage: SYS_STATUS voltage_battery (mV) — else BATTERY_STATUS id 0, the sum of its cells (mV);
-- landed state: EXTENDED_SYS_STATE landed_state (airborne only while IN_AIR, as ``listen`` judges it).
+- landed state: EXTENDED_SYS_STATE landed_state (airborne only while IN_AIR, as ``listen`` judges it);
+- rotor speed (the rpm motor model): RAW_RPM index/frequency, else ESC_TELEMETRY_1_TO_4 rpm (logs/rotor_speed.py).
   None of these carries a stamp: each sample takes the stamp of the last IMU message before it in the log
   (as ``listen`` does live).
 Time comes from those fields, never from the log's record stamps — except to put a topic stamped in UNIX
@@ -25,12 +26,13 @@ import numpy as np
 
 from gcs_estimator.identification.dataset import LogTopics
 from gcs_estimator.identification.resample import Series, median_period_s
+from gcs_estimator.logs import rotor_speed as rs
 from gcs_estimator.logs.common import (EPOCH_US, MG_TO_M_S2, MRAD_TO_RAD, battery_status_voltage_v, imu_series,
                                        sys_status_voltage_v, unwrap_counter)
 
 IMU_TYPES = ("HIGHRES_IMU", "SCALED_IMU", "RAW_IMU")
 VOLTAGE_TYPES = {"SYS_STATUS": sys_status_voltage_v, "BATTERY_STATUS": battery_status_voltage_v}
-UNSTAMPED = set(VOLTAGE_TYPES) | {"EXTENDED_SYS_STATE"}
+UNSTAMPED = set(VOLTAGE_TYPES) | {"EXTENDED_SYS_STATE", rs.RAW_RPM, rs.ESC_TELEMETRY}
 WANTED = UNSTAMPED | set(IMU_TYPES) | {"ATTITUDE", "LOCAL_POSITION_NED", "ACTUATOR_OUTPUT_STATUS",
                                                 "SERVO_OUTPUT_RAW", "HEARTBEAT"}
 HIGHRES_ACCEL_GYRO = 0b111111
@@ -176,6 +178,7 @@ def read_tlog(path: Path, command: str, n_outputs: int) -> LogTopics:
         out.notes.append("no LOCAL_POSITION_NED: airborne judged from the thrust")
     _outputs(msgs, out, clock, command, n_outputs)
     _voltage(msgs, out)
+    _rotor(msgs, out, n_outputs)
     if msgs.get("EXTENDED_SYS_STATE"):
         recs = msgs["EXTENDED_SYS_STATE"]
         out.landed = Series(np.array([t for t, _ in recs]), np.array([[m.landed_state] for _, m in recs], dtype=float),
@@ -192,4 +195,20 @@ def _voltage(msgs: dict, out: LogTopics) -> None:
             out.voltage = Series(t, np.array([[r[1]] for r in recs]))
             out.voltage_source = f"{name} {'voltage_battery' if name == 'SYS_STATUS' else 'voltages'}"
             out.source += f", {name} (battery voltage)"
+            return
+
+
+def _rotor(msgs: dict, out: LogTopics, n: int) -> None:
+    """Rotor speed, stamped like the other stamp-less messages (the last IMU stamp before each)."""
+    for name in (rs.RAW_RPM, rs.ESC_TELEMETRY):
+        rows = rs.RotorRows(n)
+        for t, m in msgs.get(name, []):
+            if name == rs.RAW_RPM:
+                rows.one(t, int(m.index), float(m.frequency))
+            else:
+                rows.whole(t, list(m.rpm))
+        s = rows.series()
+        if s is not None:
+            out.rotor, out.rotor_source = s, name
+            out.source += f", {rs.source_line(name, s)}"
             return

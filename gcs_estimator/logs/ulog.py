@@ -9,7 +9,9 @@ where the topic has one: when the sample was taken):
 - outputs: ``actuator_motors`` control[i] (normalized thrust, after PX4's allocation) for command =
   "normalized", ``actuator_outputs`` output[i] (PWM µs, after PX4's thrust model THR_MDL_FAC) for "pwm";
 - battery voltage: ``battery_status`` voltage_v (V; else voltage_filtered_v, which older PX4 logs; samples
-  at 0 V, a battery not connected, left out).
+  at 0 V, a battery not connected, left out);
+- rotor speed (the rpm motor model): ``esc_status`` esc[i].esc_rpm (rpm, motor i in output order) at the topic's
+  ``timestamp`` (when it was published: it has no ``timestamp_sample``).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import numpy as np
 
 from gcs_estimator.identification.dataset import LogTopics
 from gcs_estimator.identification.resample import Series, median_period_s
+from gcs_estimator.logs import rotor_speed as rs
 from gcs_estimator.logs.common import imu_series, quat_to_rpy
 
 _REL_INVALID = 2147483647    # sensor_combined.accelerometer_timestamp_relative "invalid"
@@ -92,6 +95,15 @@ def _voltage(ulog, out: LogTopics) -> None:
         out.source += f", battery_status ({field})"
 
 
+def _rotor(ulog, out: LogTopics, n: int) -> None:
+    d = _topic(ulog, "esc_status")
+    rpm = _cols(d, "esc[{}].esc_rpm", n) if d is not None else None
+    s = rs.from_columns(np.asarray(d["timestamp"], dtype=float) * 1e-6, rpm) if rpm is not None else None
+    if s is not None:
+        out.rotor, out.rotor_source = s, "esc_status esc_rpm"
+        out.source += f", {rs.source_line('esc_status', s)}"
+
+
 def read_ulog(path: Path, command: str, n_outputs: int) -> LogTopics:
     from pyulog import ULog
 
@@ -108,6 +120,7 @@ def read_ulog(path: Path, command: str, n_outputs: int) -> LogTopics:
         out.notes.append("no vehicle_local_position: airborne judged from the thrust")
     _outputs(ulog, out, command, n_outputs)
     _voltage(ulog, out)
+    _rotor(ulog, out, n_outputs)
     ver = ulog.msg_info_dict.get("ver_hw", "")
     if ver:
         out.notes.append(f"PX4 hardware {ver}, SYS_AUTOSTART {ulog.initial_parameters.get('SYS_AUTOSTART', '?')}")

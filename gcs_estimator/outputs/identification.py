@@ -52,6 +52,8 @@ def estimates_json(res: IdentificationResult, meta: dict) -> dict:
     for name in FIGURES:
         v = getattr(res, name)
         identified[name] = [e.as_dict() for e in v] if isinstance(v, tuple) else v.as_dict()
+    if res.thrust_per_rpm2 is not None:                 # the rpm motor model's thrust scale k (N/rpm²)
+        identified["thrust_per_rpm2"] = res.thrust_per_rpm2.as_dict()
     doc.update({"status": "completed", "identified": identified, "missing": list(res.missing),
                 "notes": list(res.notes), "diagnostics": res.diagnostics, **meta})
     rot = res.rotational
@@ -83,6 +85,9 @@ def timeseries_columns(data: FlightData, prep_command: np.ndarray | None, airbor
     if prep_command is not None:
         for i in range(prep_command.shape[1]):
             cols[f"out{i + 1}_frac"] = prep_command[:, i]
+    if data.rotor_rpm is not None:
+        for i in range(data.rotor_rpm.shape[1]):
+            cols[f"rotor{i + 1}_rpm"] = np.where(data.rotor_ok, data.rotor_rpm[:, i], math.nan)
     cols["airborne"] = airborne.astype(float) if airborne is not None else nan
     for name, v in traces.items():
         if name == "t_s":
@@ -117,7 +122,10 @@ def summary_lines(res: IdentificationResult) -> list[str]:
     for j, ax in enumerate("xyz"):
         lines.append(fmt(f"I{ax}{ax} (kg·m²)", res.inertia_kg_m2[j]))
     lines.append(fmt("mass (kg)", res.mass_kg))
-    lines.append(fmt("max thrust / motor (N)", res.max_thrust_per_motor_n))
+    if res.thrust_per_rpm2 is not None:
+        lines.append(fmt("thrust per rpm² (N/rpm²)", res.thrust_per_rpm2))
+    else:
+        lines.append(fmt("max thrust / motor (N)", res.max_thrust_per_motor_n))
     lines.append(fmt("motor time constant (ms)", res.motor_time_constant_s, 1e3))
     lines.append(fmt("hover thrust fraction", res.hover_thrust_fraction))
     lines.append(fmt("mass / max thrust (kg/N)", res.mass_per_max_thrust_kg_per_n))

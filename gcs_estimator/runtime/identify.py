@@ -16,8 +16,9 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from gcs_estimator.config.airframe import load_airframe, require_readable_motor_model
+from gcs_estimator.config.airframe import load_airframe
 from gcs_estimator.config.service import ConfigError
+from gcs_estimator.identification import rotor
 from gcs_estimator.identification.dataset import flight_data
 from gcs_estimator.identification.pipeline import IdentifyOptions, fit_traces, identify, prepare
 from gcs_estimator.identification.resample import median_period_s
@@ -56,7 +57,12 @@ class ProgressBar:
             self.stream.flush()
 
 
-def _missing_lines(topics_missing: list[str], pipeline_missing: list[str]) -> list[str]:
+def _missing_lines(topics_missing: list[str], pipeline_missing: list[str], rpm: bool = False) -> list[str]:
+    """The log's missing messages (outputs cost every figure, except with the rpm model: only the saturation
+    check) and the pipeline's."""
+    if rpm:
+        return [f"{m}: saturation not judged (the rpm model's thrust is the rotor speed)"
+                if m.startswith("no actuator outputs") else m for m in topics_missing] + pipeline_missing
     lines = [f"{m}: {COSTS}" if m.startswith("no actuator outputs") else m for m in topics_missing]
     if not any(m.startswith("no actuator outputs") for m in topics_missing):
         lines += pipeline_missing
@@ -68,7 +74,6 @@ def run_identify(log: str | Path, airframe: str | Path, out_dir: str | Path, pro
     """The whole command; returns the IdentificationResult. ConfigError on unusable input."""
     t_begin = time.perf_counter()
     af = load_airframe(airframe)
-    require_readable_motor_model(af, airframe)
     try:
         topics = read_log(log, af.motor.command, af.n_rotors)
     except LogError as exc:
@@ -83,9 +88,9 @@ def run_identify(log: str | Path, airframe: str | Path, out_dir: str | Path, pro
     res = identify(data, af, options, progress=bar)
     if bar is not None:
         bar.done()
-    res.missing[:] = _missing_lines(topics.missing, res.missing)
+    res.missing[:] = _missing_lines(topics.missing, res.missing, rotor.uses_rpm(af))
     notes = list(topics.notes)
-    if topics.outputs is not None:
+    if topics.outputs is not None and not rotor.uses_rpm(af):
         hz = 1.0 / median_period_s(topics.outputs.t_s)
         if hz < SLOW_OUTPUTS_HZ:
             notes.append(f"motor outputs logged at {hz:.0f} Hz only: the fit sees the commanded torque below "
@@ -104,8 +109,11 @@ def run_identify(log: str | Path, airframe: str | Path, out_dir: str | Path, pro
 def _write_outputs(out: Path, data, af, res, options, meta: dict) -> None:
     if Path(af.source).is_file():
         shutil.copyfile(af.source, out / "airframe.toml")
-    prep = prepare(data, af, options) if data.outputs is not None and not res.missing else None
-    traces = fit_traces(data, af, res, options) if prep is not None else {}
+    rpm = rotor.uses_rpm(af)        # the pipeline's own view then: outputs (ω/RPM_REF)², a linear curve
+    view, af_v = rotor.thrust_view(data, af) if rpm and not rotor.missing_reason(data, af) else (data, af)
+    runs = af_v.motor.thrust_curve is not None and view.outputs is not None and (rpm or not res.missing)
+    prep = prepare(view, af_v, options) if runs else None
+    traces = fit_traces(data, af, res, options) if runs else {}
     cols = out_id.timeseries_columns(data, prep.command if prep else None, prep.airborne if prep else None, traces)
     out_id.write_timeseries(out, cols)
     rot = res.rotational

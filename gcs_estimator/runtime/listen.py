@@ -31,7 +31,7 @@ from typing import TextIO
 
 import numpy as np
 
-from gcs_estimator.config.airframe import load_airframe, require_readable_motor_model
+from gcs_estimator.config.airframe import load_airframe
 from gcs_estimator.config.service import ConfigError
 from gcs_estimator.link.link_signing import signing_from_file
 from gcs_estimator.link.listen_topics import IMU_KINDS
@@ -72,7 +72,6 @@ class Listen:
                  install_signal_handlers: bool = True) -> None:
         self.opts = opts
         self.af = load_airframe(opts.airframe)
-        require_readable_motor_model(self.af, opts.airframe)
         self.out = Path(opts.out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
         self.progress = None if opts.quiet else progress

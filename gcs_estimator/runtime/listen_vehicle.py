@@ -55,7 +55,7 @@ class VehicleSession:
         self.imu_rate_hz = imu_rate_hz
         self.options = options
         self.ident = LiveIdentifier(af, options)
-        self.decoder = TopicDecoder(self.ident.add, af.motor.command, af.n_rotors)
+        self.decoder = TopicDecoder(self.ident.add, af.motor.command, af.n_rotors, rotor=af.motor.model == "rpm")
         self.requests: StreamRequests | None = None
         self.log: list[str] = []
         self.history: list[list[float]] = []
@@ -108,11 +108,13 @@ class VehicleSession:
                 ap = hb.autopilot if hb is not None else None
                 self.say(f"asking for the telemetry rates needed ({autopilot_name(hb)}, component {comp})")
                 self.requests = StreamRequests(self.mav, (self.sysid, comp), ap,
-                                               wanted_streams(ap, self.af.motor.command, self.imu_rate_hz),
+                                               wanted_streams(ap, self.af.motor.command, self.imu_rate_hz,
+                                                              rotor=self.af.motor.model == "rpm"),
                                                self.send, self.say)
         if self.requests is not None:
             self.requests.poll(now)
         self.ident.voltage_source = self.decoder.voltage_source
+        self.ident.rotor_source = self.decoder.rotor_source
         self.ident.process(max_chunks=CHUNKS_PER_TICK)
 
     # --- live estimates ---------------------------------------------------------------------
@@ -171,6 +173,7 @@ class VehicleSession:
         from gcs_estimator.runtime.identify import _write_outputs
 
         self.ident.voltage_source = self.decoder.voltage_source
+        self.ident.rotor_source = self.decoder.rotor_source
         self.ident.finish()
         res = self.ident.result()
         if self.decoder.outputs_other_seen and res.missing:
