@@ -29,6 +29,10 @@ RPM_AIRFRAMES = {"px4_450": "configs/airframes/sim-px4-450-rpm.toml",
                  "ardupilot_250": "configs/airframes/sim-ardupilot-250-rpm.toml"}
 ROTOR_MSG = {"px4_450": "RAW_RPM", "ardupilot_250": "ESC_TELEMETRY_1_TO_4"}
 FLOORS = (0.03, 0.03, 0.05)
+# longer, larger chirps than the curve model's test (12 s, 40): the rotor speed carries the ESC telemetry's noise
+# (50 rpm at 25 Hz, ~1.3 % of the hover thrust per sample), which the commanded outputs do not; with 12 s at 40
+# the roll inertia came out +1.9 % with 2σ = 3.5 % (not valid: 2 % is the validity rule)
+CHIRP_S, CHIRP_MAGNITUDE = 24.0, 50.0
 
 
 def listen_flight(tmp_path: Path, name: str, airframe: Path, config: Path) -> tuple[dict, str]:
@@ -46,7 +50,7 @@ def listen_flight(tmp_path: Path, name: str, airframe: Path, config: Path) -> tu
             assert wait_for(lambda: READY in read_text(log) or ls.poll() is not None, 60), read_text(log)
             fl.pilot.take_off(5.0)
             for axis in (7, 8, 9):                                  # SID_AXIS: roll, pitch, yaw rate
-                fl.pilot.chirp(axis, magnitude=40.0, seconds=12.0)
+                fl.pilot.chirp(axis, magnitude=CHIRP_MAGNITUDE, seconds=CHIRP_S)
             fl.pilot.hover(1.0)
             ls.send_signal(signal.SIGINT)
             rc = ls.wait(120)
