@@ -80,15 +80,14 @@ def test_airframe_rpm_keys_are_checked():
         parse_airframe({**base, "airframe": {**base["airframe"], "max_thrust_per_motor_n": 7.0}})
 
 
-def test_identify_and_listen_refuse_an_rpm_airframe_in_one_line_until_rotor_speed_is_read(tmp_path, capsys):
-    """The rpm model is in the pipeline, but no way in reads rotor speed yet: one line, not a TypeError later."""
+def test_identify_reads_an_rpm_airframe(tmp_path, capsys):
+    """The rpm airframe is no longer refused: an empty log fails on what it lacks (its IMU), not the airframe
+    (rotor speed is read from logs and live: tests/test_listen_rpm.py, tests/test_identify_rpm_logs.py)."""
     from gcs_estimator.cli import main as cli_main
     import pathlib
     rpm = pathlib.Path(__file__).resolve().parents[1] / "configs" / "airframes" / "sim-px4-450-rpm.toml"
     log = tmp_path / "x.tlog"
     log.write_bytes(b"")
-    for argv in (["identify", str(log), "--airframe", str(rpm), "--out", str(tmp_path / "o")],
-                 ["listen", "--connect", "udpin:127.0.0.1:0", "--airframe", str(rpm), "--out", str(tmp_path / "l")]):
-        assert cli_main(argv) == 2
-        err = capsys.readouterr().err.strip()
-        assert "\n" not in err and 'model = "rpm": rotor speed is not read' in err, err
+    assert cli_main(["identify", str(log), "--airframe", str(rpm), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "no IMU" in err and "rpm" not in err, err

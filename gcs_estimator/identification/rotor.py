@@ -27,7 +27,9 @@ from gcs_estimator.identification import results as R
 from gcs_estimator.identification.dataset import FlightData
 from gcs_estimator.identification.motor import normalized_command, saturated
 
-RPM_REF = 10_000.0            # rpm, the normalisation of ω² (the pipeline's "max thrust" is k·RPM_REF²)
+# rpm, the normalisation of ω² (the pipeline's "max thrust" is k·RPM_REF²): above any rotor's speed, since the
+# pipeline clips its outputs to [0, 1] (at 10 000 rpm the ardupilot_250's 11 500 rpm hover was clipped to 1)
+RPM_REF = 100_000.0
 LINEAR = (0.0, 1.0, 0.0)
 
 

@@ -20,10 +20,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from gcs_estimator.link.listener import M
+from gcs_estimator.link.listener import M, apm
 
 CMD = M.MAV_CMD_SET_MESSAGE_INTERVAL
-ESC_TELEMETRY_ID = 11030          # ardupilotmega.xml ESC_TELEMETRY_1_TO_4
+ESC_TELEMETRY_ID = apm.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4      # ardupilotmega.xml
 IMU_FALLBACK = {M.MAVLINK_MSG_ID_HIGHRES_IMU: M.MAVLINK_MSG_ID_SCALED_IMU,
                 M.MAVLINK_MSG_ID_SCALED_IMU: M.MAVLINK_MSG_ID_RAW_IMU}
 DATA_STREAM = {M.MAVLINK_MSG_ID_RAW_IMU: M.MAV_DATA_STREAM_RAW_SENSORS,
@@ -37,7 +37,7 @@ DATA_STREAM = {M.MAVLINK_MSG_ID_RAW_IMU: M.MAV_DATA_STREAM_RAW_SENSORS,
 
 
 def msg_name(msg_id: int) -> str:
-    cls = M.mavlink_map.get(msg_id)
+    cls = M.mavlink_map.get(msg_id) or apm.mavlink_map.get(msg_id)
     return cls.msgname if cls is not None else str(msg_id)
 
 
