@@ -90,4 +90,4 @@ def test_identify_reads_an_rpm_airframe(tmp_path, capsys):
     log.write_bytes(b"")
     assert cli_main(["identify", str(log), "--airframe", str(rpm), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
-    assert "\n" not in err and "no IMU" in err and "rpm" not in err, err
+    assert "\n" not in err and "no IMU" in err and "model" not in err, err

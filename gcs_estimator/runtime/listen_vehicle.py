@@ -179,7 +179,8 @@ class VehicleSession:
         if self.decoder.outputs_other_seen and res.missing:
             other = "ACTUATOR_OUTPUT_STATUS" if self.af.motor.command == "pwm" else "SERVO_OUTPUT_RAW"
             res.missing[:] = [f"{m} (the vehicle sends {other}: use command = "
-                              f"'{'normalized' if self.af.motor.command == 'pwm' else 'pwm'}')" for m in res.missing]
+                              f"'{'normalized' if self.af.motor.command == 'pwm' else 'pwm'}')"
+                              if m.startswith("no actuator outputs") else m for m in res.missing]
         res.notes[:0] = list(self.decoder.notes)
         if self.ident.out_of_order:
             res.notes.append(f"{self.ident.out_of_order} samples older than their topic's latest were dropped")
