@@ -4,9 +4,10 @@ pymavlink (2.4.x) ships no DataFlash writer, but its reader carries the encoders
 describes a record type (name, format characters, columns) and ``DFReader_binary.make_format_msgbuf`` /
 ``make_msgbuf`` pack the FMT record and a data record (header 0xA3 0x95, type byte, little-endian
 payload) exactly as DFReader parses them. This module only calls those two with the record layouts of
-ArduPilot's IMU, ATT, RCOU and BAT messages (the columns identify reads; ATT angles in centidegrees 'c' as
-ArduPilot logs them; BAT as AP_BattMonitor's log_BAT: TimeUS, Inst, Volt, VoltR, Curr, CurrTot, EnrgTot,
-Temp in centidegrees, Res).
+ArduPilot's IMU, ATT, RCOU, BAT and ESC messages (the columns identify reads; ATT angles in centidegrees 'c'
+as ArduPilot logs them; BAT as AP_BattMonitor's log_BAT: TimeUS, Inst, Volt, VoltR, Curr, CurrTot, EnrgTot,
+Temp in centidegrees, Res; ESC as AP_ESC_Telem's log_Esc: TimeUS, Instance, RPM, RawRPM, Volt, Curr, Temp
+and MotTemp in centidegrees, CTot, Err).
 """
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ LAYOUTS = {   # name: (type id, format, columns) — ArduPilot's own names and f
     "ATT": (101, "Qcccccc", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw"),
     "RCOU": (102, "QHHHHHHHH", "TimeUS,C1,C2,C3,C4,C5,C6,C7,C8"),
     "BAT": (103, "QBfffffcf", "TimeUS,Inst,Volt,VoltR,Curr,CurrTot,EnrgTot,Temp,Res"),
+    "ESC": (104, "QBffffcfcf", "TimeUS,Instance,RPM,RawRPM,Volt,Curr,Temp,CTot,MotTemp,Err"),
 }
 
 
@@ -45,9 +47,12 @@ class DataFlashWriter:
 
 
 def write_flight(path: Path, t_s: np.ndarray, gyro: np.ndarray, accel: np.ndarray, pwm_us: np.ndarray,
-                 rpy_rad: np.ndarray | None = None, volt: np.ndarray | None = None) -> Path:
+                 rpy_rad: np.ndarray | None = None, volt: np.ndarray | None = None,
+                 esc: tuple[np.ndarray, np.ndarray] | None = None) -> Path:
     """IMU, ATT and RCOU records, time-ordered, from arrays on one clock (TimeUS = t_s·1e6); with ``volt``
-    (V per sample) a BAT record of instance 0 every 25th sample and one of instance 1 (another pack, 3 V)."""
+    (V per sample) a BAT record of instance 0 every 25th sample and one of instance 1 (another pack, 3 V);
+    with ``esc`` = (sample indices, rpm rows) one ESC record per motor at each of those samples."""
+    esc_at = {int(k): j for j, k in enumerate(esc[0])} if esc is not None else {}
     w = DataFlashWriter(path)
     rpy = np.degrees(rpy_rad) if rpy_rad is not None else np.zeros((t_s.size, 3))
     try:
@@ -59,6 +64,9 @@ def write_flight(path: Path, t_s: np.ndarray, gyro: np.ndarray, accel: np.ndarra
             if volt is not None and k % 25 == 0:
                 w.write("BAT", [us, 0, float(volt[k]), float(volt[k]) + 0.3, 14.0, 0.0, 0.0, 25.0, 0.02])
                 w.write("BAT", [us, 1, 3.0, 3.0, 0.0, 0.0, 0.0, 25.0, 0.0])
+            if k in esc_at:
+                for i, rpm in enumerate(esc[1][esc_at[k]]):
+                    w.write("ESC", [us + i, i, float(rpm), float(rpm), 16.0, 3.0, 30.0, 0.0, 40.0, 0.0])
     finally:
         w.close()
     return path
