@@ -153,7 +153,9 @@ class VehicleSession:
         rates = self.decoder.rates
         imu = rates[self.decoder.imu_kind].hz if self.decoder.imu_kind else 0.0
         out = rates[self.decoder.output_kind].hz
-        parts = [f"sys {self.sysid} t {self.elapsed_s:6.1f} s", f"imu {imu:3.0f} Hz out {out:3.0f} Hz",
+        src = self.decoder.rotor_source
+        rpm = f" rpm {rates[src].hz if src else 0.0:3.0f} Hz" if self.decoder.rotor else ""
+        parts = [f"sys {self.sysid} t {self.elapsed_s:6.1f} s", f"imu {imu:3.0f} Hz out {out:3.0f} Hz{rpm}",
                  f"air {d.get('airborne_s', 0.0):5.1f} s", f"lost {self.system.lost}"]
         for label, attr, idx, scale, fmt in _SHOWN:
             e = figure(res, attr, idx)
