@@ -80,8 +80,8 @@ def to_rpm_result(res: R.IdentificationResult, af: Airframe, source: str) -> R.I
                                      "N/rpm²")
     res.max_thrust_per_motor_n = R.Estimate(math.nan, math.nan, False, "identified",
                                             "rpm motor model: the thrust scale is thrust_per_rpm2", "N")
-    tau = res.motor_time_constant_s
+    res.motor_time_constant_s = R.Estimate(math.nan, math.nan, False, "identified",
+                                           "rpm motor model: no motor lag (it is in the measured rotor speed)", "s")
     res.notes.append(f"rpm motor model ({source or 'rotor speed'}): thrust = k·ω², the motor lag and the battery "
-                     "are in the measured rotor speed; the time constant is the telemetry's lag"
-                     + (f" ({1e3 * tau.value:.1f} ms)" if math.isfinite(tau.value) else ""))
+                     "are in the measured rotor speed; its samples are taken at their stamps (when heard)")
     return res
