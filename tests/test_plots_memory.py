@@ -33,9 +33,12 @@ def write_long_run(out_dir: Path, n: int, block: int = 10_000) -> Path:
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory) -> dict[int, Path]:
+def runs(tmp_path_factory):
     base = tmp_path_factory.mktemp("long_runs")
-    return {n: write_long_run(base / str(n), n).parent for n in (SHORT, LONG)}
+    files = {n: write_long_run(base / str(n), n) for n in (SHORT, LONG)}
+    yield {n: p.parent for n, p in files.items()}
+    for p in files.values():            # ~350 MB: not left for pytest's kept temporary directories
+        p.unlink(missing_ok=True)
 
 
 def test_the_reader_holds_one_block_whatever_the_rows(runs):
