@@ -21,8 +21,11 @@ install: $(VENV)/.installed
 demo: install
 	$(VENV)/bin/gcs-estimator experiment paper --out results/demo
 
+# The suite on two xdist workers, then the few wall-clock-timing tests alone (tests/conftest.py SERIAL); both
+# phases always run, and make fails if either did.
 test: install
-	$(PY) -m pytest -q
+	rc=0; $(PY) -m pytest -q -n 2 --dist worksteal -m "not serial" || rc=$$?; \
+	$(PY) -m pytest -q -m serial || rc=$$?; exit $$rc
 
 bench: install
 	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
