@@ -46,6 +46,12 @@ class RigSingularError(ValueError):
     """The educational rig reached pitch ±90°, where holding yaw is undefined (gimbal lock)."""
 
 
+def singular_error(c2: float) -> RigSingularError:
+    """The error for cos²θ = c2 below _MIN_COS2_PITCH (yaw_lambda and the fused path raise it)."""
+    return RigSingularError(f"educational rig: pitch reached ±90° (cos²θ = {c2:.3g}); "
+                            "the yaw lock is singular there")
+
+
 def yaw_lambda(r3, omega, omega_dot_free, iyy: float, izz: float) -> tuple[float, float, float]:
     """Return (λ, a2, a3): the yaw-constraint multiplier and the non-zero entries of a.
 
@@ -58,8 +64,7 @@ def yaw_lambda(r3, omega, omega_dot_free, iyy: float, izz: float) -> tuple[float
     _, dq_free, dr_free = omega_dot_free
     c2 = r32 * r32 + r33 * r33          # cos²θ
     if c2 < _MIN_COS2_PITCH:
-        raise RigSingularError(f"educational rig: pitch reached ±90° (cos²θ = {c2:.3g}); "
-                               "the yaw lock is singular there")
+        raise singular_error(c2)
     cth = math.sqrt(c2)
     a2 = r32 / c2                       # sφ / cθ
     a3 = r33 / c2                       # cφ / cθ
