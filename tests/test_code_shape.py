@@ -44,9 +44,9 @@ ALLOWED: dict[str, str] = {
     "gcs_estimator/runtime/experiment.py::run_paper": _KW + " (the experiment command's flags)",
     "gcs_estimator/runtime/service.py::Service.__init__": _KW + " (3 positional)",
     "sim_vehicle/link/mavlink.py::VehicleLink.__init__": _KW + " (4 positional: world, endpoint, truth, log)",
-    "sim_vehicle/physics/fused.py::control_steps": "the control step's RK4 written out on floats (no calls in the "
-                                                  "loop); bench/bench_physics.py prints it against its readable twin "
-                                                  "integrator.rk4_step, tests hold them bit-for-bit equal",
+    "sim_vehicle/physics/fused.py::_steps": "the control step's compiled RK4 loop (lag, stages, combine, projection, "
+                                           "contact in the readable twin's order); bench/bench_physics.py prints it "
+                                           "against integrator.rk4_step, tests hold them bit-for-bit equal",
     "sim_vehicle/physics/integrator.py::step_control": "step(state, command, dt) and what the world holds fixed over "
                                                        "a control step (substeps, airframe, rig mode, mass, wind), "
                                                        "plus the keyword-only realism effects",

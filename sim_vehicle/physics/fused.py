@@ -22,12 +22,14 @@ from sim_vehicle.physics.rigid_body import G_M_S2
 
 
 @njit(cache=True)
-def _stage(w, x, y, z, p, q, r, thr, tx, ty, tz, k, edu):
+def _stage(st, wrench, k, edu):
     """One RK4 stage's derivative: rigid_body.derivative + rig.constrain_derivative on floats.
 
-    `k` = (1/m, Ixx, Iyy, Izz, Iyy−Izz, Izz−Ixx, Ixx−Iyy). Returns (a_x, a_y, a_z, q̇ (4), ω̇ (3),
-    cos²θ); cos²θ < _MIN_COS2_PITCH in educational mode means the yaw lock is singular (the caller
-    raises)."""
+    `st` = (q (4), ω (3)); `wrench` = (T, τ_b (3)) with the wind; `k` = (1/m, Ixx, Iyy, Izz, Iyy−Izz,
+    Izz−Ixx, Ixx−Iyy). Returns (a_x, a_y, a_z, q̇ (4), ω̇ (3), cos²θ); cos²θ < _MIN_COS2_PITCH in
+    educational mode means the yaw lock is singular (the caller raises)."""
+    w, x, y, z, p, q, r = st
+    thr, tx, ty, tz = wrench
     inv_m, ixx, iyy, izz, iyz, izx, ixy = k
     ww, xx, yy, zz = w * w, x * x, y * y, z * z
     xz, wy_, yz, wx_ = x * z, w * y, y * z, w * x
@@ -68,8 +70,11 @@ def _stage(w, x, y, z, p, q, r, thr, tx, ty, tz, k, edu):
 
 
 @njit(cache=True)
-def _project(w0, x0, y0, z0, nw, nx, ny, nz, nq, nr, iyy, izz):
-    """rig.project_list's attitude part: yaw back to the pre-step yaw, ψ̇ removed in the inertia metric."""
+def _project(q0, qn, nq, nr, iyy, izz):
+    """rig.project_list's attitude part: yaw back to the pre-step yaw (of quaternion `q0`), ψ̇ removed
+    in the inertia metric. `qn`, (nq, nr): the step's new quaternion and rates q, r."""
+    w0, x0, y0, z0 = q0
+    nw, nx, ny, nz = qn
     psi_hold = math.atan2(2.0 * (w0 * z0 + x0 * y0), 1.0 - 2.0 * (y0 * y0 + z0 * z0))
     psi = math.atan2(2.0 * (nw * nz + nx * ny), 1.0 - 2.0 * (ny * ny + nz * nz))
     dpsi = psi - psi_hold
@@ -91,10 +96,17 @@ def _project(w0, x0, y0, z0, nw, nx, ny, nz, nq, nr, iyy, izz):
 
 
 @njit(cache=True)
-def _rest_attitude(w, x, y, z):
-    """ground.contact's resting attitude: level at the pre-step yaw (w, x, y, z)."""
-    half_yaw = 0.5 * math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return math.cos(half_yaw), 0.0, 0.0, math.sin(half_yaw)
+def _contact(s, thrust_n, m, before):
+    """ground.contact on the step's new (position, velocity, quaternion, ω) `s` (13 floats), the same
+    arithmetic; `before` = the pre-step (x, y, quaternion)."""
+    px, py, _, vx, vy, vz, w, x, y, z, p, q, r = s
+    if vz > 0.0:
+        vz = 0.0
+    if thrust_n * (w * w - x * x - y * y + z * z) <= m * G_M_S2:
+        px, py, w, x, y, z = before
+        half_yaw = 0.5 * math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        return (px, py, 0.0, 0.0, 0.0, 0.0, math.cos(half_yaw), 0.0, 0.0, math.sin(half_yaw), 0.0, 0.0, 0.0)
+    return (px, py, 0.0, vx, vy, vz, w, x, y, z, p, q, r)
 
 
 @njit(cache=True)
@@ -122,17 +134,18 @@ def _steps(s, c, prm, n_sub, edu):
         thr_h, tx_h, ty_h, tz_h = tc + dT * eh, xc + dX * eh + wx, yc + dY * eh + wy, zc + dZ * eh + wz
         thr_f, tx_f, ty_f, tz_f = tc + dT * ef, xc + dX * ef + wx, yc + dY * ef + wy, zc + dZ * ef + wz
         # --- the four stages: y0, y0 + h k1, y0 + h k2 (wrench at dt/2), y0 + dt k3 (wrench at dt)
+        wr_h, wr_f = (thr_h, tx_h, ty_h, tz_h), (thr_f, tx_f, ty_f, tz_f)
         ax1, ay1, az1, dw1, dx1, dy1, dz1, dp1, dq1, dr1, cc1 = _stage(
-            w0, x0, y0, z0, p0, q0, r0, t0, tx0 + wx, ty0 + wy, tz0 + wz, k, edu)
+            (w0, x0, y0, z0, p0, q0, r0), (t0, tx0 + wx, ty0 + wy, tz0 + wz), k, edu)
         ax2, ay2, az2, dw2, dx2, dy2, dz2, dp2, dq2, dr2, cc2 = _stage(
-            w0 + h * dw1, x0 + h * dx1, y0 + h * dy1, z0 + h * dz1, p0 + h * dp1, q0 + h * dq1, r0 + h * dr1,
-            thr_h, tx_h, ty_h, tz_h, k, edu)
+            (w0 + h * dw1, x0 + h * dx1, y0 + h * dy1, z0 + h * dz1, p0 + h * dp1, q0 + h * dq1, r0 + h * dr1),
+            wr_h, k, edu)
         ax3, ay3, az3, dw3, dx3, dy3, dz3, dp3, dq3, dr3, cc3 = _stage(
-            w0 + h * dw2, x0 + h * dx2, y0 + h * dy2, z0 + h * dz2, p0 + h * dp2, q0 + h * dq2, r0 + h * dr2,
-            thr_h, tx_h, ty_h, tz_h, k, edu)
+            (w0 + h * dw2, x0 + h * dx2, y0 + h * dy2, z0 + h * dz2, p0 + h * dp2, q0 + h * dq2, r0 + h * dr2),
+            wr_h, k, edu)
         ax4, ay4, az4, dw4, dx4, dy4, dz4, dp4, dq4, dr4, cc4 = _stage(
-            w0 + dt * dw3, x0 + dt * dx3, y0 + dt * dy3, z0 + dt * dz3, p0 + dt * dp3, q0 + dt * dq3,
-            r0 + dt * dr3, thr_f, tx_f, ty_f, tz_f, k, edu)
+            (w0 + dt * dw3, x0 + dt * dx3, y0 + dt * dy3, z0 + dt * dz3, p0 + dt * dp3, q0 + dt * dq3,
+             r0 + dt * dr3), wr_f, k, edu)
         cmin = min(cc1, cc2, cc3, cc4)
         if cmin < _MIN_COS2_PITCH:
             return cmin, s
@@ -156,17 +169,11 @@ def _steps(s, c, prm, n_sub, edu):
         else:
             f1, f2, f3, f4 = c1, c2, c3, c4
         if edu:
-            nw, nx, ny, nz, nq, nr = _project(w0, x0, y0, z0, nw, nx, ny, nz, nq, nr, iyy, izz)
-        if npz >= 0.0:              # ground.contact (the same arithmetic)
-            npz = 0.0
-            if nvz > 0.0:
-                nvz = 0.0
-            if thr_f * (nw * nw - nx * nx - ny * ny + nz * nz) <= m * G_M_S2:
-                npx, npy, nvx, nvy, nvz = px, py, 0.0, 0.0, 0.0
-                nw, nx, ny, nz = _rest_attitude(w0, x0, y0, z0)
-                np_, nq, nr = 0.0, 0.0, 0.0
-        px, py, pz, vx, vy, vz = npx, npy, npz, nvx, nvy, nvz
-        w0, x0, y0, z0, p0, q0, r0 = nw, nx, ny, nz, np_, nq, nr
+            nw, nx, ny, nz, nq, nr = _project((w0, x0, y0, z0), (nw, nx, ny, nz), nq, nr, iyy, izz)
+        new = (npx, npy, npz, nvx, nvy, nvz, nw, nx, ny, nz, np_, nq, nr)
+        if npz >= 0.0:
+            new = _contact(new, thr_f, m, (px, py, w0, x0, y0, z0))
+        px, py, pz, vx, vy, vz, w0, x0, y0, z0, p0, q0, r0 = new
     return 1.0, (px, py, pz, vx, vy, vz, w0, x0, y0, z0, p0, q0, r0, f1, f2, f3, f4)
 
 
