@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import KalmanFilter
 from scipy.linalg import solve_discrete_are
@@ -62,6 +63,27 @@ def _design(dt_s: float, jerk_psd: float, measured: tuple[int, ...],
     kf.H[np.arange(len(measured)), list(measured)] = 1.0
     kf.R = np.diag(np.asarray(meas_std, float) ** 2)
     return kf
+
+
+@njit(cache=True)
+def _steady_update(x, z, f_t, h_t, k_t, wrap, innovation) -> None:
+    """The steady-state step in place, per axis i: x⁻ = F x, y = z − H x⁻ (the angle's wrapped to
+    [−π, π) if `wrap`), x⁺ = x⁻ + K y; y lands in `innovation` (n, m). Compiled (numba, no fastmath)."""
+    n, m = z.shape
+    xp = np.empty(3)
+    for i in range(n):
+        for c in range(3):
+            xp[c] = x[i, 0] * f_t[0, c] + x[i, 1] * f_t[1, c] + x[i, 2] * f_t[2, c]
+        for j in range(m):
+            y = z[i, j] - (xp[0] * h_t[0, j] + xp[1] * h_t[1, j] + xp[2] * h_t[2, j])
+            if wrap and j == 0:
+                y = (y + math.pi) % _TWO_PI - math.pi
+            innovation[i, j] = y
+        for c in range(3):
+            acc = 0.0
+            for j in range(m):
+                acc += innovation[i, j] * k_t[j, c]
+            x[i, c] = xp[c] + acc
 
 
 class _Gain:
@@ -167,12 +189,7 @@ class KinematicFilter:
             return self.x
         g = self.gain(dt_s)
         if self.steady_state:
-            xp = np.dot(self.x, g.F_T, out=self._tmp)        # x⁻ = F x
-            y = z - xp @ g.H_T                                # y = z − H x⁻  (innovation)
-            if self.wrap_angle:
-                y[:, 0] = (y[:, 0] + math.pi) % _TWO_PI - math.pi
-            np.add(xp, y @ g.K_T, out=self.x)                # x⁺ = x⁻ + K y
-            self.innovation = y
+            _steady_update(self.x, np.asarray(z, float), g.F_T, g.H_T, g.K_T, self.wrap_angle, self.innovation)
             return self.x
         for i, kf in enumerate(self._kfs):
             kf.F, kf.Q = g.kf.F, g.kf.Q

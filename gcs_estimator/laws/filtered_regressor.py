@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from gcs_estimator.model import C as _C
 from gcs_estimator.model import W_eta as _W_eta
@@ -60,8 +61,13 @@ def bases_fast(eta, eta_dot) -> tuple[list[float], list[float]]:
     floats, in closed form (see the module docstring). Not another W_η: Z = W_ηᵀ diag(ω) and Cc written
     out entry by entry from one set of sines/cosines, checked against the generated W_eta and C
     (tests/test_law_fastpath.py)."""
-    theta, phi = float(eta[1]), float(eta[2])
-    psi_d, theta_d, phi_d = float(eta_dot[0]), float(eta_dot[1]), float(eta_dot[2])
+    z, c = _bases(float(eta[1]), float(eta[2]), float(eta_dot[0]), float(eta_dot[1]), float(eta_dot[2]))
+    return list(z), list(c)
+
+
+@njit(cache=True)
+def _bases(theta, phi, psi_d, theta_d, phi_d):
+    """:func:`bases_fast` compiled, as two 9-tuples."""
     st, ct, sp, cp = math.sin(theta), math.cos(theta), math.sin(phi), math.cos(phi)
     ctsp, ctcp = ct * sp, ct * cp
     w0 = -st * psi_d + phi_d
@@ -69,13 +75,32 @@ def bases_fast(eta, eta_dot) -> tuple[list[float], list[float]]:
     w2 = ctcp * psi_d - sp * theta_d
     w12 = w1 * w2
     stpd = st * psi_d
-    z = [-st * w0, ctsp * w1, ctcp * w2,
+    z = (-st * w0, ctsp * w1, ctcp * w2,
          0.0, cp * w1, -sp * w2,
-         w0, 0.0, 0.0]
-    c = [0.0, 0.0, 0.0,
+         w0, 0.0, 0.0)
+    c = (0.0, 0.0, 0.0,
          -ct * psi_d * w0, -sp * stpd * w1, -cp * stpd * w2,
-         0.0, w12, -w12]
+         0.0, w12, -w12)
     return z, c
+
+
+@njit(cache=True)
+def _recursion(st, eta, eta_dot, tau, k):
+    """One step of the fast recursion in place on `st` (33: H z (9), H ½(c + c₋) (9), H ½(τ + τ₋) (3),
+    c₋ (9), τ₋ (3)); `k` = (α, β, β/2, a_d). Returns Y_f (9, row-major) and τ_f (3) as new arrays."""
+    alpha, beta, hb, a_d = k
+    z, c = _bases(eta[1], eta[2], eta_dot[0], eta_dot[1], eta_dot[2])
+    yf = np.empty(9)
+    for i in range(9):
+        zf = alpha * st[i] + beta * z[i]
+        gf = alpha * st[9 + i] + hb * (c[i] + st[21 + i])
+        st[i], st[9 + i], st[21 + i] = zf, gf, c[i]
+        yf[i] = a_d * (z[i] - zf) - gf
+    tf = np.empty(3)
+    for i in range(3):
+        tf[i] = st[18 + i] = alpha * st[18 + i] + hb * (tau[i] + st[30 + i])
+        st[30 + i] = tau[i]
+    return yf, tf
 
 
 class FilteredRegressor:
@@ -132,33 +157,26 @@ class FilteredRegressor:
         return self.y_f, self.tau_f
 
     def _update_fast(self, eta, eta_dot, tau_eta_n_m, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`update` on plain floats (same recursion, same operation order)."""
-        z, c = bases_fast(eta, eta_dot)
-        tau = [float(x) for x in tau_eta_n_m]
-        if len(tau) != 3:
-            raise ValueError(f"tau_eta_n_m must hold 3 values, got {len(tau)}")
+        """:meth:`update` on plain floats, compiled (same recursion, same operation order)."""
+        tau = np.asarray(tau_eta_n_m, dtype=float)
+        if tau.shape != (3,):
+            raise ValueError(f"tau_eta_n_m must hold 3 values, got {tau.size}")
         if self._zf is None:
-            self._zf, self._gf, self._tf = z, c, tau
-            self._c_prev, self._t_prev = c, tau
+            z, c = bases_fast(eta, eta_dot)
+            self._zf = np.concatenate([z, c, tau, c, tau])     # the state of _recursion
             yf = [-x for x in c]
-            self.y_f_list, self.tau_f_list = yf, list(tau)
+            self.y_f_list, self.tau_f_list = yf, tau.tolist()
             self.y_f = np.array(yf).reshape(3, 3)
-            self.tau_f = np.array(tau)
+            self.tau_f = tau.copy()
             return self.y_f, self.tau_f
         key = self._dt_key
         if key is None or key[0] != dt_s:
             alpha = math.exp(-self.bandwidth_rad_s * dt_s)
             beta = 1.0 - alpha
-            key = self._dt_key = (dt_s, alpha, beta, beta * 0.5, beta / (alpha * dt_s))
-        _, alpha, beta, hb, a_d = key
-        zf = [alpha * f + beta * x for f, x in zip(self._zf, z)]
-        gf = [alpha * f + hb * (x + xp) for f, x, xp in zip(self._gf, c, self._c_prev)]
-        tf = [alpha * f + hb * (x + xp) for f, x, xp in zip(self._tf, tau, self._t_prev)]
-        self._zf, self._gf, self._tf = zf, gf, tf
-        self._c_prev, self._t_prev = c, tau
-        yf = [a_d * (x - f) - g for x, f, g in zip(z, zf, gf)]
-        self.y_f_list, self.tau_f_list = yf, tf
-        self.y_f = np.array(yf).reshape(3, 3)
-        self.tau_f = np.array(tf)
+            key = self._dt_key = (dt_s, (alpha, beta, beta * 0.5, beta / (alpha * dt_s)))
+        yf, tf = _recursion(self._zf, np.asarray(eta, dtype=float), np.asarray(eta_dot, dtype=float), tau, key[1])
+        self.y_f_list, self.tau_f_list = yf.tolist(), tf.tolist()
+        self.y_f = yf.reshape(3, 3)
+        self.tau_f = tf
         self.age_s += dt_s
         return self.y_f, self.tau_f
