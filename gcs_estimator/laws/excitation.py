@@ -38,6 +38,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from gcs_estimator.config.experiment import InertiaIdentifierSection as _I
 
@@ -73,6 +74,34 @@ class ExcitationConfig:
             raise ValueError(f"ExcitationConfig.n_params = {self.n_params!r} must be >= 1")
 
 
+@njit(cache=True)
+def _accumulate(s, info, eb, y, e, k):
+    """In place, `k` = (λ, dt, α_b): S ← λ S + YᵀY, info ← λ info + YᵀY dt, e_b ← α_b e_b + (1 − α_b) e.
+    Returns (e·e, e_b·e_b), or (−1, −1) with nothing changed when y or e holds a non-finite value.
+    Compiled (numba, no fastmath)."""
+    lam, dt, ab = k
+    rows, n = y.shape
+    for j in range(rows):
+        if not math.isfinite(e[j]):
+            return -1.0, -1.0
+        for a in range(n):
+            if not math.isfinite(y[j, a]):
+                return -1.0, -1.0
+    for a in range(n):
+        for b in range(n):
+            acc = 0.0
+            for j in range(rows):
+                acc += y[j, a] * y[j, b]
+            s[a, b] = lam * s[a, b] + acc
+            info[a, b] = lam * info[a, b] + acc * dt
+    ee = bb = 0.0
+    for j in range(rows):
+        eb[j] = ab * eb[j] + (1.0 - ab) * e[j]
+        ee += e[j] * e[j]
+        bb += eb[j] * eb[j]
+    return ee, bb
+
+
 class ExcitationMonitor:
     """Windowed information matrix, residual variance, and per-parameter validity."""
 
@@ -96,21 +125,18 @@ class ExcitationMonitor:
             raise ValueError(f"dt_s = {dt_s!r} must be finite and > 0")
         if y.shape[0] == 0:
             return
-        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(e))):
-            return  # a non-finite sample carries no information; the link layer should have rejected it
         cfg = self.config
         lam = math.exp(-dt_s / cfg.window_s) if math.isfinite(cfg.window_s) else 1.0
-        yty = y.T @ y
-        self._s = lam * self._s + yty
-        self._info = lam * self._info + yty * dt_s
         # σ̂² and κ on their own (shorter) window
         lam_r = math.exp(-dt_s / cfg.residual_window_s)
         ab = math.exp(-dt_s / cfg.correlation_window_s)
         if self._eb is None or self._eb.shape != e.shape:
             self._eb = np.zeros_like(e)
-        self._eb = ab * self._eb + (1.0 - ab) * e
-        self._r2 = lam_r * self._r2 + float(e @ e)
-        self._b2 = lam_r * self._b2 + float(self._eb @ self._eb)
+        ee, bb = _accumulate(self._s, self._info, self._eb, y, e, (lam, dt_s, ab))
+        if ee < 0.0:
+            return  # a non-finite sample carries no information; the link layer should have rejected it
+        self._r2 = lam_r * self._r2 + ee
+        self._b2 = lam_r * self._b2 + bb
         self._kappa_white = lam_r * self._kappa_white + e.size * (1.0 - ab) / (1.0 + ab)
         self._w = lam_r * self._w + float(e.size)
         self.samples += 1
