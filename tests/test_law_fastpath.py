@@ -148,11 +148,11 @@ def test_mass_gradient_reset_on_floats_equals_project_point():
 
 
 @pytest.mark.parametrize("k", [1, 2, 3])
-def test_rls_step_floats_equals_rls_step(k):
+def test_rls_step_compiled_equals_rls_step(k):
     """GIVEN random P (SPD), p̂ near a box edge, k regressor rows and targets
-    WHEN one RLS step is taken by the numpy twin and the plain-float twin (laws/rls.py)
+    WHEN one RLS step is taken by the numpy twin and the compiled twin (laws/rls.py)
     THEN p̂ and P agree to rounding (the closed-form inverse vs numpy's), clipping included."""
-    from gcs_estimator.laws.rls import rls_step, rls_step_floats
+    from gcs_estimator.laws.rls import rls_step, rls_step_compiled
 
     rng = np.random.default_rng(40 + k)
     box = ParameterBox((0.01, 0.01, 0.02), (0.05, 0.05, 0.1))
@@ -164,8 +164,8 @@ def test_rls_step_floats_equals_rls_step(k):
         y = rng.normal(0.0, 2.0, (k, 3))
         t = y @ rng.uniform(0.0, 0.12, 3) + rng.normal(0.0, 1e-3, k)
         ph_ref, p_ref = rls_step(p_hat, p, y, t, 1e-6, box)
-        ph, pl = rls_step_floats(p_hat.tolist(), p.ravel().tolist(), y.tolist(), t.tolist(), 1e-6,
-                                 box.lower, box.upper)
+        ph, pl = p_hat.copy(), p.copy()
+        rls_step_compiled(ph, pl, y, t, 1e-6, (np.array(box.lower), np.array(box.upper)))
         np.testing.assert_allclose(ph, ph_ref, rtol=1e-9, atol=1e-15)
         np.testing.assert_allclose(np.reshape(pl, (3, 3)), p_ref, rtol=1e-7, atol=1e-13)
         n_clipped += bool(np.any(ph_ref <= box.lower) or np.any(ph_ref >= box.upper))

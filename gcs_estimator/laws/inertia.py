@@ -45,7 +45,7 @@ from gcs_estimator.config.experiment import InertiaSection as _S
 from gcs_estimator.laws.excitation import ExcitationConfig, ExcitationMonitor
 from gcs_estimator.laws.filtered_regressor import FilteredRegressor
 from gcs_estimator.laws.projection import ParameterBox, project_point, project_rate
-from gcs_estimator.laws.rls import rls_step, rls_step_floats
+from gcs_estimator.laws.rls import identifier_step as _identifier_step, rls_step
 from gcs_estimator.model import Y as _Y
 from gcs_estimator.model.rotations import tau_eta_from_tau_body, tau_eta_from_tau_body_floats
 
@@ -244,12 +244,11 @@ class LagAwareIdentifier:
         ))
         self.learned_s = 0.0
         self.last_residual = np.zeros(int(self._rows.sum()))
-        # fast path state: p̂ and P as plain floats (P row-major 9); self.p_hat / self._p mirror them
-        self._idx = tuple(i for i in range(3) if config.rows[i])
-        self._p_list = self._p.ravel().tolist()
-        self._ph_list = self.p_hat.tolist()
-        self._lo = tuple(bounds.lower)
-        self._hi = tuple(bounds.upper)
+        # fast path state: p̂ (3,) and P (3, 3) updated in place (rls.rls_step_compiled); self.p_hat mirrors p̂
+        self._idx = np.flatnonzero(self._rows)
+        self._pm = self._p.copy()
+        self._ph = self.p_hat.copy()
+        self._box = (np.array(bounds.lower, float), np.array(bounds.upper, float))
         self._forget_key = None
 
     def restart(self) -> None:
@@ -291,38 +290,27 @@ class LagAwareIdentifier:
         return self.p_hat.copy()
 
     def update_fast(self, eta, eta_dot, tau_eta_applied_n_m, dt_s: float, learn: bool = True) -> None:
-        """:meth:`update` on plain floats (the same RLS step; the k×k inverse, k = used rows ≤ 3, in
-        closed form). p̂ lands in ``self.p_hat`` (a new array when it changes). dt_s already checked."""
+        """:meth:`update` compiled (the same RLS step, rls.rls_step_compiled; the k×k inverse, k = used rows
+        ≤ 3, in closed form). p̂ lands in ``self.p_hat`` (a new array when it changes). dt_s already checked."""
         reg = self.regressor
         reg.update(eta, eta_dot, tau_eta_applied_n_m, dt_s)
         if not learn or reg.age_s < self._warmup_s:
             return
-        yl, tl = reg.y_f_list, reg.tau_f_list
-        ys = [yl[3 * i:3 * i + 3] for i in self._idx]
-        ts = [tl[i] for i in self._idx]
-        if not math.isfinite(sum(ts) + sum(map(sum, ys))):
-            if not (all(map(math.isfinite, ts)) and all(math.isfinite(x) for r in ys for x in r)):
-                return
-        ph, pl = rls_step_floats(self._ph_list, self._p_list, ys, ts, self._r, self._lo, self._hi)
         t_f = self.config.forgetting_time_s
-        if math.isfinite(t_f):
-            fk = self._forget_key
-            if fk is None or fk[0] != dt_s:
-                fk = self._forget_key = (dt_s, math.exp(-dt_s / t_f))
-            lam = fk[1]
-            # Forget only while P is below its prior: unexcited directions must not wind up.
-            if (pl[0] + pl[4] + pl[8]) / lam <= self._p_max_trace:
-                pl = [x / lam for x in pl]
-        q0, q1, q2 = ph
-        resid = [t - (r[0] * q0 + r[1] * q1 + r[2] * q2) for r, t in zip(ys, ts)]
-        self._ph_list, self._p_list = ph, pl
-        self.p_hat = np.array(ph)
-        self.last_residual = np.array(resid)
+        fk = self._forget_key
+        if fk is None or fk[0] != dt_s:
+            fk = self._forget_key = (dt_s, math.exp(-dt_s / t_f) if math.isfinite(t_f) else -1.0)
+        ok, ys, resid = _identifier_step(self._ph, self._pm, reg.y_f, reg.tau_f, self._idx, self._box,
+                                         (self._r, fk[1], self._p_max_trace))
+        if not ok:
+            return
+        self.p_hat = self._ph.copy()
+        self.last_residual = resid
         self.excitation.update(ys, resid, dt_s)
         self.learned_s += dt_s
 
     def _p_matrix(self) -> np.ndarray:
-        return np.array(self._p_list).reshape(3, 3) if self.fast else self._p
+        return self._pm.copy() if self.fast else self._p
 
     @property
     def covariance(self) -> np.ndarray:
