@@ -3,7 +3,8 @@ generated-model) implementations, on random inputs: they must agree to floating-
 
 Fast paths (each kept because bench/bench_fast_paths.py shows it pays): laws/filtered_regressor.py
 (bases_fast, FilteredRegressor fast=True), laws/inertia.py (LagAwareIdentifier.update_fast,
-tau_eta_from_motor_thrusts_fast), laws/mass.py (float clip/projection, _sum4, TakeoffSineReference.values —
+InertiaAdaptiveController fast=True with laws/inertia_terms.py, tau_eta_from_motor_thrusts_fast), laws/rls.py
+(rls_step_compiled), laws/mass.py (float clip/projection, _sum4, TakeoffSineReference.values —
 the only implementation, checked bit-identical to numpy). The mixer's is in tests/test_mixer.py, the W_η
 twins' in tests/test_model_properties.py, the link's in tests/test_gcs_link.py.
 """
@@ -94,6 +95,36 @@ def test_identifier_fast_equals_reference(rows, forgetting_time_s):
     np.testing.assert_allclose(fast.last_residual, ref.last_residual, rtol=1e-5, atol=1e-12)
     assert (fast.valid() == ref.valid()).all()
     assert fast.learned_s == pytest.approx(ref.learned_s, rel=1e-12)
+
+
+@pytest.mark.parametrize("use", ["gradient", "identifier"])
+def test_inertia_controller_fast_equals_reference(use):
+    """GIVEN the same random stream of attitudes, references and applied torques WHEN the controller runs
+    compiled (fast=True: laws/inertia_terms.py, rls.identifier_step) and as the readable numpy twin
+    (fast=False), with σ-modification, a dead zone, the composite term and pauses in the adaptation
+    THEN the commanded torques, the tracking terms and both estimates agree to floating-point noise."""
+    from gcs_estimator.laws.inertia import GradientLawConfig, InertiaAdaptiveController, TrackingGains
+
+    rng = np.random.default_rng(50)
+    gains = TrackingGains((0.4, 0.5, 0.6), (0.08, 0.09, 0.1))
+    grad = GradientLawConfig(gamma=(0.01, 0.02, 0.03), sigma_1_s=0.05, dead_zone_rad_s=0.02, gamma_f=(0.5, 0.6, 0.7))
+    ident = IdentifierConfig(rows=RIG_ROWS, forgetting_time_s=5.0, warmup_s=0.05)
+    box = inertia_box_around([0.025, 0.025, 0.05], 5.0)
+    ctl = {f: InertiaAdaptiveController(gains, grad, ident, [0.025, 0.025, 0.05], box, use=use, fast=f)
+           for f in (True, False)}
+    eta, eta_dot, tau = _state(rng, 1200)
+    eta[:, 1:] *= 0.3
+    ref_d = rng.normal(0.0, 0.2, (1200, 3, 3))
+    for k in range(len(eta)):
+        adapt = not (300 <= k < 400)
+        out = {f: c.update(eta[k], eta_dot[k], tuple(ref_d[k]), tau[k], 0.002, adapt=adapt) for f, c in ctl.items()}
+        np.testing.assert_allclose(out[True], out[False], rtol=1e-7, atol=1e-12, err_msg=f"step {k}")
+        tf, tr = ctl[True].last_terms, ctl[False].last_terms
+        for name in ("eta_err", "eta_dot_err", "u", "v", "s", "y"):
+            np.testing.assert_allclose(getattr(tf, name), getattr(tr, name), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(ctl[True].gradient.p_hat, ctl[False].gradient.p_hat, rtol=1e-9)
+    np.testing.assert_allclose(ctl[True].identifier.p_hat, ctl[False].identifier.p_hat, rtol=1e-6)
+    assert not np.allclose(ctl[True].gradient.p_hat, ctl[True].gradient.p0)   # the gradient law moved
 
 
 def test_applied_torque_fast_equals_reference():

@@ -42,11 +42,12 @@ import numpy as np
 
 from gcs_estimator.config.experiment import InertiaGradientSection as _G, InertiaIdentifierSection as _I
 from gcs_estimator.config.experiment import InertiaSection as _S
+from gcs_estimator.laws import inertia_terms as compiled
 from gcs_estimator.laws.excitation import ExcitationConfig, ExcitationMonitor
 from gcs_estimator.laws.filtered_regressor import FilteredRegressor
 from gcs_estimator.laws.projection import ParameterBox, project_point, project_rate
 from gcs_estimator.laws.rls import identifier_step as _identifier_step, rls_step
-from gcs_estimator.model import Y as _Y
+from gcs_estimator.laws.inertia_terms import TrackingTerms, paper_torque, tracking_terms
 from gcs_estimator.model.rotations import tau_eta_from_tau_body, tau_eta_from_tau_body_floats
 
 __all__ = ["RIG_ROWS", "PITCH_ROWS", "ROLL_ROWS", "ALL_ROWS", "TrackingGains", "GradientLawConfig", "IdentifierConfig",
@@ -148,36 +149,7 @@ class IdentifierConfig:
         object.__setattr__(self, "rows", _mask(self.rows, "IdentifierConfig.rows"))
 
 
-# --- eq. (6), (10) ----------------------------------------------------------------------
-@dataclass(frozen=True)
-class TrackingTerms:
-    eta_err: np.ndarray       # η̃ = η_d − η, rad
-    eta_dot_err: np.ndarray   # η̃̇, rad/s
-    u: np.ndarray             # η̈_d + Λ η̃̇, rad/s²
-    v: np.ndarray             # η̇_d + Λ η̃, rad/s
-    s: np.ndarray             # η̃̇ + Λ η̃, rad/s
-    y: np.ndarray             # Y(η, u, v, η̇), (3×3), N m per kg m²
-
-
-def tracking_terms(gains: TrackingGains, eta, eta_dot, eta_d, eta_dot_d, eta_ddot_d) -> TrackingTerms:
-    """The signals of eq. (6) and the regressor Y(η, u, v, w = η̇)."""
-    eta = np.asarray(eta, dtype=float)
-    eta_dot = np.asarray(eta_dot, dtype=float)
-    lam = gains.lam_1_s
-    e = np.asarray(eta_d, dtype=float) - eta
-    de = np.asarray(eta_dot_d, dtype=float) - eta_dot
-    u = np.asarray(eta_ddot_d, dtype=float) + lam * de
-    v = np.asarray(eta_dot_d, dtype=float) + lam * e
-    return TrackingTerms(e, de, u, v, de + lam * e, _Y(eta, u, v, eta_dot))
-
-
-def paper_torque(gains: TrackingGains, terms: TrackingTerms, p_hat) -> np.ndarray:
-    """τ_η = Kp η̃ + Kd η̃̇ + Y p̂  (eq. 10), N m in (ψ, θ, φ)."""
-    return (np.asarray(gains.kp_n_m_per_rad) * terms.eta_err
-            + np.asarray(gains.kd_n_m_s_per_rad) * terms.eta_dot_err
-            + terms.y @ np.asarray(p_hat, dtype=float))
-
-
+# --- eq. (6), (10): TrackingTerms, tracking_terms, paper_torque (laws/inertia_terms.py) ---------------
 def tau_eta_from_motor_thrusts(eta, motor_thrust_n, allocation: np.ndarray) -> np.ndarray:
     """τ_η = W_ηᵀ τ_b with [T, τ_b] = A f (A from gcs_estimator.control.mixer.allocation_matrix)."""
     wrench = np.asarray(allocation, dtype=float) @ np.asarray(motor_thrust_n, dtype=float)
@@ -205,6 +177,9 @@ class GradientInertiaLaw:
         self.p0 = np.asarray(_vec3(p0_kg_m2, "p0_kg_m2"))
         self.p_hat = project_point(self.p0, bounds)
         self._rows = np.asarray(config.rows)
+        self._g = (np.array(config.gamma, float), np.array(config.gamma_f, float), float(config.sigma_1_s),
+                   float(config.dead_zone_rad_s), bool(any(config.gamma_f)))            # update_fast's constants
+        self._box = (np.array(bounds.lower, float), np.array(bounds.upper, float))
 
     def update(self, terms: TrackingTerms, dt_s: float, y_f=None, tau_f=None, pe_rows=None) -> np.ndarray:
         """One step; returns p̂ (kg m²). y_f/tau_f (+ pe_rows mask) enable the composite term."""
@@ -221,6 +196,12 @@ class GradientInertiaLaw:
             p_dot += np.asarray(cfg.gamma_f) * (yf.T @ (np.asarray(tau_f)[m] - yf @ self.p_hat))
         self.p_hat = project_point(self.p_hat + dt_s * project_rate(self.p_hat, p_dot, self.bounds), self.bounds)
         return self.p_hat.copy()
+
+    def update_fast(self, s, y, dt_s: float, y_f, tau_f, pe_rows) -> None:
+        """:meth:`update` compiled (laws/inertia_terms.py), from eq. (6)'s s and Y; p̂ into ``self.p_hat``."""
+        m = self._rows if pe_rows is None else np.asarray(pe_rows, bool)
+        self.p_hat = compiled.gradient_step((self.p_hat, self.p0), (s, y), (y_f, tau_f), (self._rows, m),
+                                            self._g + (float(dt_s),), self._box)
 
 
 # --- lag-aware identifier -----------------------------------------------------------------
@@ -356,6 +337,7 @@ class InertiaAdaptiveController:
         self.identifier = (LagAwareIdentifier(identifier, p0_kg_m2, bounds, fast=fast)
                            if isinstance(identifier, IdentifierConfig) else identifier)
         self.last_terms: TrackingTerms | None = None
+        self._k = (gains.lam_1_s, np.array(gains.kp_n_m_per_rad, float), np.array(gains.kd_n_m_s_per_rad, float))
 
     @property
     def p_hat(self) -> np.ndarray:
@@ -372,9 +354,23 @@ class InertiaAdaptiveController:
         ground or before the excitation starts) while still controlling.
         """
         self.identifier.update(eta, eta_dot, tau_eta_applied_n_m, dt_s, learn=adapt)
+        if self.fast:
+            return self._update_fast(eta, eta_dot, reference, dt_s, adapt)
         terms = tracking_terms(self.gains, eta, eta_dot, *reference)
         self.last_terms = terms
         if adapt:
             gf = self.identifier.regressor
             self.gradient.update(terms, dt_s, gf.y_f, gf.tau_f, self.identifier.config.rows)
         return paper_torque(self.gains, terms, self.p_hat)
+
+    def _update_fast(self, eta, eta_dot, reference, dt_s: float, adapt: bool) -> np.ndarray:
+        """:meth:`update` after the identifier's step, compiled (laws/inertia_terms.py)."""
+        lam, kp, kd = self._k
+        e, de, u, v, s, y = compiled.tracking_compiled(np.asarray(eta, float), np.asarray(eta_dot, float),
+                                              tuple(np.asarray(r, float) for r in reference), lam)
+        self.last_terms = TrackingTerms(e, de, u, v, s, y)
+        if adapt:
+            gf = self.identifier.regressor
+            self.gradient.update_fast(s, y, dt_s, gf.y_f, gf.tau_f, self.identifier.config.rows)
+        p = self.gradient.p_hat if self.use == "gradient" else self.identifier.p_hat
+        return compiled.paper_torque_compiled(kp, kd, e, de, y, p)

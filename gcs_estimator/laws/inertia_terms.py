@@ -1,0 +1,112 @@
+"""The per-step terms of laws/inertia.py's eq. (6), (10) and (11): readable numpy functions and compiled twins.
+
+Readable (``fast=False``): :func:`tracking_terms` (the signals of eq. 6 and the regressor Y) and
+:func:`paper_torque` (eq. 10); ``GradientInertiaLaw.update`` (eq. 11) is in laws/inertia.py. Compiled (numba,
+no fastmath; ``fast=True``, the per-step path): :func:`tracking_compiled` (the generated model's ``Y``
+compiled as it is), :func:`paper_torque_compiled`, :func:`gradient_step` (eq. 11 with σ-modification, dead
+zone, the composite term and the projection). tests/test_law_fastpath.py holds the twins equal to rounding.
+Pure functions on arrays and dt; the compiled code is cached beside this file (``__pycache__``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from gcs_estimator.model import euler_lagrange
+
+_Y = njit(cache=True)(euler_lagrange.Y)
+
+
+@dataclass(frozen=True)
+class TrackingTerms:
+    eta_err: np.ndarray       # η̃ = η_d − η, rad
+    eta_dot_err: np.ndarray   # η̃̇, rad/s
+    u: np.ndarray             # η̈_d + Λ η̃̇, rad/s²
+    v: np.ndarray             # η̇_d + Λ η̃, rad/s
+    s: np.ndarray             # η̃̇ + Λ η̃, rad/s
+    y: np.ndarray             # Y(η, u, v, η̇), (3×3), N m per kg m²
+
+
+def tracking_terms(gains, eta, eta_dot, eta_d, eta_dot_d, eta_ddot_d) -> TrackingTerms:
+    """The signals of eq. (6) and the regressor Y(η, u, v, w = η̇)."""
+    eta = np.asarray(eta, dtype=float)
+    eta_dot = np.asarray(eta_dot, dtype=float)
+    lam = gains.lam_1_s
+    e = np.asarray(eta_d, dtype=float) - eta
+    de = np.asarray(eta_dot_d, dtype=float) - eta_dot
+    u = np.asarray(eta_ddot_d, dtype=float) + lam * de
+    v = np.asarray(eta_dot_d, dtype=float) + lam * e
+    return TrackingTerms(e, de, u, v, de + lam * e, euler_lagrange.Y(eta, u, v, eta_dot))
+
+
+def paper_torque(gains, terms: TrackingTerms, p_hat) -> np.ndarray:
+    """τ_η = Kp η̃ + Kd η̃̇ + Y p̂  (eq. 10), N m in (ψ, θ, φ)."""
+    return (np.asarray(gains.kp_n_m_per_rad) * terms.eta_err
+            + np.asarray(gains.kd_n_m_s_per_rad) * terms.eta_dot_err
+            + terms.y @ np.asarray(p_hat, dtype=float))
+
+
+@njit(cache=True)
+def tracking_compiled(eta, eta_dot, ref, lam):
+    """:func:`tracking_terms`' (η̃, η̃̇, u, v, s, Y) of eq. (6) from η, η̇, ref = (η_d, η̇_d, η̈_d) and Λ (3,)."""
+    eta_d, eta_dot_d, eta_ddot_d = ref
+    e = eta_d - eta
+    de = eta_dot_d - eta_dot
+    u = eta_ddot_d + lam * de
+    v = eta_dot_d + lam * e
+    return e, de, u, v, de + lam * e, _Y(eta, u, v, eta_dot)
+
+
+@njit(cache=True)
+def paper_torque_compiled(kp, kd, e, de, y, p_hat):
+    """τ_η = Kp η̃ + Kd η̃̇ + Y p̂ (eq. 10)."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = kp[i] * e[i] + kd[i] * de[i] + (y[i, 0] * p_hat[0] + y[i, 1] * p_hat[1] + y[i, 2] * p_hat[2])
+    return out
+
+
+@njit(cache=True)
+def gradient_step(p, terms, f, masks, g, box):
+    """One Euler step of eq. (11): p = (p̂, p̂₀), terms = (s, Y), f = (Y_f, τ_f), masks = (rows of Yᵀ s,
+    rows of the composite term), g = (Γ, Γ_f, σ, dead zone, composite on, dt), box = (lower, upper).
+    Returns the new p̂ = clip(p̂ + dt Proj(ṗ))."""
+    p_hat, p0 = p
+    s_in, y = terms
+    yf, tau_f = f
+    rows, m = masks
+    gamma, gamma_f, sigma, dead, use_f, dt = g
+    lo, hi = box
+    s = np.zeros(3)
+    for j in range(3):
+        if rows[j]:
+            s[j] = s_in[j]
+    p_dot = np.zeros(3)
+    if math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]) >= dead:
+        for a in range(3):
+            p_dot[a] += gamma[a] * (y[0, a] * s[0] + y[1, a] * s[1] + y[2, a] * s[2])
+    if sigma > 0.0:
+        for a in range(3):
+            p_dot[a] -= sigma * (p_hat[a] - p0[a])
+    if use_f:
+        r = np.zeros(3)
+        for j in range(3):
+            if m[j]:
+                r[j] = tau_f[j] - (yf[j, 0] * p_hat[0] + yf[j, 1] * p_hat[1] + yf[j, 2] * p_hat[2])
+        for a in range(3):
+            acc = 0.0
+            for j in range(3):
+                if m[j]:
+                    acc += yf[j, a] * r[j]
+            p_dot[a] += gamma_f[a] * acc
+    out = np.empty(3)
+    for a in range(3):
+        d = p_dot[a]
+        if (p_hat[a] <= lo[a] and d < 0.0) or (p_hat[a] >= hi[a] and d > 0.0):
+            d = 0.0
+        v = p_hat[a] + dt * d
+        out[a] = min(max(v, lo[a]), hi[a])
+    return out
