@@ -29,8 +29,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from gcs_estimator.model.rotations import tau_body_from_tau_eta, tau_body_from_tau_eta_floats
+from gcs_estimator.model.rotations import (COS_THETA_MIN, check_cos_theta, tau_body_from_tau_eta,
+                                           tau_body_from_tau_eta_floats)
 
 __all__ = [
     "Airframe",
@@ -195,47 +197,66 @@ class FastMixer:
 
     def mix(self, tau_eta_n_m, thrust_n: float, eta) -> tuple[list[float], bool]:
         """(motor thrusts f1..f4 N, saturated) — :func:`mix_info`'s motor_thrust_n and saturated."""
-        t_psi, t_theta, t_phi = (float(x) for x in tau_eta_n_m)
-        tx, ty, tz = tau_body_from_tau_eta_floats(float(eta[1]), float(eta[2]), t_psi, t_theta, t_phi)  # W_η⁻ᵀ τ_η
-        thrust = float(thrust_n)
-        if not math.isfinite(tx + ty + tz + thrust):
-            raise ValueError(f"mixer input must be finite: tau_b={[tx, ty, tz]}, thrust={thrust}")
-        fmax = self._fmax
-        a, b = tx / self._d4, ty / self._d4
-        rp = [a + b, a - b, -a - b, -a + b]
-        c = tz / self._k4 if self._k4 > 0.0 else 0.0
-        yaw = [-c, c, -c, c] if self._k4 > 0.0 else [0.0, 0.0, 0.0, 0.0]
-        # 1. roll/pitch: kept unless its spread alone exceeds the motor range.
-        spread = max(rp) - min(rp)
-        rp_scale = 1.0 if spread <= fmax else fmax / spread
-        rp = [rp_scale * x for x in rp]
-        # 2. yaw gives way: the largest α ∈ [0, 1] with spread(rp + α yaw) ≤ fmax.
-        #    yaw = (−c, c, −c, c): yaw[i] − yaw[j] > 0 only for i ∈ {1, 3}, j ∈ {0, 2} (c > 0; the difference
-        #    is c − (−c) = 2c exactly) or i ∈ {0, 2}, j ∈ {1, 3} (c < 0) — the pairs of mix_body_info's loop.
-        alpha = 1.0
-        if c != 0.0:
-            if c > 0.0:
-                db, hi_i, lo_j = c - (-c), (1, 3), (0, 2)
-            else:
-                db, hi_i, lo_j = -c - c, (0, 2), (1, 3)
-            for i in hi_i:
-                ri = rp[i]
-                for j in lo_j:
-                    alpha = min(alpha, (fmax - (ri - rp[j])) / db)
-        alpha = max(0.0, alpha)
-        g = [x + alpha * y for x, y in zip(rp, yaw)]
-        # 3. collective: closest shift to T/4 that keeps every motor in [0, fmax].
-        lo, hi = -min(g), fmax - max(g)
-        c_des = thrust / 4.0
-        cc = min(max(c_des, lo), hi) if lo <= hi else 0.5 * (lo + hi)
-        # 4. rounding only.
-        f = [min(max(x + cc, 0.0), fmax) for x in g]
-        saturated = rp_scale < 1.0 or alpha < 1.0 or abs(cc - c_des) > 1e-12 * max(1.0, abs(c_des))
-        return f, saturated
+        f = np.empty(4)
+        saturated = self._run(tau_eta_n_m, thrust_n, eta, 1.0, f)
+        return f.tolist(), saturated
 
     def mix_fractions(self, tau_eta_n_m, thrust_n: float, eta, out: np.ndarray) -> bool:
         """Motor thrusts as fractions of f_max into ``out`` (4,); returns saturated."""
-        f, saturated = self.mix(tau_eta_n_m, thrust_n, eta)
-        inv = self._inv_fmax
-        out[0], out[1], out[2], out[3] = f[0] * inv, f[1] * inv, f[2] * inv, f[3] * inv
+        return self._run(tau_eta_n_m, thrust_n, eta, self._inv_fmax, out)
+
+    def _run(self, tau_eta_n_m, thrust_n: float, eta, scale: float, out: np.ndarray) -> bool:
+        tau, eta = np.asarray(tau_eta_n_m, dtype=float), np.asarray(eta, dtype=float)
+        status, saturated = _mix_into(tau, float(thrust_n), eta, (self._d4, self._k4, self._fmax, scale), out)
+        if status == _SINGULAR:
+            check_cos_theta(math.cos(float(eta[1])), float(eta[1]))      # raises the gimbal-lock error
+        if status != _OK:
+            t_b = list(tau_body_from_tau_eta_floats(float(eta[1]), float(eta[2]), *(float(x) for x in tau)))
+            raise ValueError(f"mixer input must be finite: tau_b={t_b}, thrust={float(thrust_n)}")
         return saturated
+
+
+_OK, _SINGULAR, _NOT_FINITE = 0, 1, 2
+
+
+@njit(cache=True)
+def _mix_into(tau, thrust, eta, geo, out):
+    """FastMixer's step, compiled (numba, no fastmath): τ_b = W_η⁻ᵀ τ_η, then mix_body_info's priorities
+    on floats; f · scale into `out` (4,). geo = (4d, 4k, f_max, scale). Returns (status, saturated):
+    _SINGULAR at gimbal lock (|cos θ| < COS_THETA_MIN), _NOT_FINITE for a non-finite τ_b or thrust."""
+    d4, k4, fmax, scale = geo
+    theta, phi = eta[1], eta[2]
+    ct = math.cos(theta)
+    if not abs(ct) >= COS_THETA_MIN:
+        return _SINGULAR, False
+    st, sp, cp = math.sin(theta), math.sin(phi), math.cos(phi)
+    k = (tau[0] + st * tau[2]) / ct
+    tx, ty, tz = tau[2], sp * k + cp * tau[1], cp * k - sp * tau[1]
+    if not math.isfinite(tx + ty + tz + thrust):
+        return _NOT_FINITE, False
+    a, b = tx / d4, ty / d4
+    rp = np.array([a + b, a - b, -a - b, -a + b])
+    c = tz / k4 if k4 > 0.0 else 0.0
+    yaw = np.array([-c, c, -c, c]) if k4 > 0.0 else np.zeros(4)
+    # 1. roll/pitch: kept unless its spread alone exceeds the motor range.
+    spread = rp.max() - rp.min()
+    rp_scale = 1.0 if spread <= fmax else fmax / spread
+    rp = rp_scale * rp
+    # 2. yaw gives way: the largest α ∈ [0, 1] with spread(rp + α yaw) ≤ fmax (the pairs of mix_body_info's
+    #    loop where yaw[i] − yaw[j] > 0: i ∈ {1, 3}, j ∈ {0, 2} for c > 0, the other way round for c < 0).
+    alpha = 1.0
+    if c != 0.0:
+        db, hi0, lo0 = (c - (-c), 1, 0) if c > 0.0 else (-c - c, 0, 1)
+        for i in (hi0, hi0 + 2):
+            for j in (lo0, lo0 + 2):
+                alpha = min(alpha, (fmax - (rp[i] - rp[j])) / db)
+    alpha = max(0.0, alpha)
+    g = rp + alpha * yaw
+    # 3. collective: closest shift to T/4 that keeps every motor in [0, fmax].
+    lo, hi = -g.min(), fmax - g.max()
+    c_des = thrust / 4.0
+    cc = min(max(c_des, lo), hi) if lo <= hi else 0.5 * (lo + hi)
+    # 4. rounding only.
+    for i in range(4):
+        out[i] = min(max(g[i] + cc, 0.0), fmax) * scale
+    return _OK, rp_scale < 1.0 or alpha < 1.0 or abs(cc - c_des) > 1e-12 * max(1.0, abs(c_des))
