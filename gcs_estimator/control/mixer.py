@@ -181,7 +181,8 @@ class FastMixer:
     :func:`mix_info` on random inputs, saturated and not.
     """
 
-    __slots__ = ("airframe", "allocation", "allocation_rows", "allocation_inverse", "_d4", "_k4", "_fmax", "_inv_fmax")
+    __slots__ = ("airframe", "allocation", "allocation_rows", "allocation_inverse", "_d4", "_k4", "_fmax", "_inv_fmax",
+                 "_geo")
 
     def __init__(self, airframe) -> None:
         d, k, fmax = _geometry(airframe)
@@ -194,6 +195,9 @@ class FastMixer:
         self._k4 = 4.0 * k
         self._fmax = fmax
         self._inv_fmax = 1.0 / fmax
+        # _mix_into's (4d, 4k, f_max, scale): thrusts (N) and fractions of f_max
+        self._geo = {1.0: np.array([self._d4, self._k4, fmax, 1.0]),
+                     self._inv_fmax: np.array([self._d4, self._k4, fmax, self._inv_fmax])}
 
     def mix(self, tau_eta_n_m, thrust_n: float, eta) -> tuple[list[float], bool]:
         """(motor thrusts f1..f4 N, saturated) — :func:`mix_info`'s motor_thrust_n and saturated."""
@@ -207,7 +211,7 @@ class FastMixer:
 
     def _run(self, tau_eta_n_m, thrust_n: float, eta, scale: float, out: np.ndarray) -> bool:
         tau, eta = np.asarray(tau_eta_n_m, dtype=float), np.asarray(eta, dtype=float)
-        status, saturated = _mix_into(tau, float(thrust_n), eta, (self._d4, self._k4, self._fmax, scale), out)
+        status, saturated = _mix_into(tau, float(thrust_n), eta, self._geo[scale], out)
         if status == _SINGULAR:
             check_cos_theta(math.cos(float(eta[1])), float(eta[1]))      # raises the gimbal-lock error
         if status != _OK:

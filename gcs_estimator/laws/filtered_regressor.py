@@ -85,29 +85,26 @@ def _bases(theta, phi, psi_d, theta_d, phi_d):
 
 
 @njit(cache=True)
-def _recursion(st, eta, eta_dot, tau, k):
+def _recursion(st, eta, eta_dot, tau, k, yf, tf) -> None:
     """One step of the fast recursion in place on `st` (33: H z (9), H ½(c + c₋) (9), H ½(τ + τ₋) (3),
-    c₋ (9), τ₋ (3)); `k` = (α, β, β/2, a_d). Returns Y_f (9, row-major) and τ_f (3) as new arrays."""
+    c₋ (9), τ₋ (3)); `k` = (α, β, β/2, a_d). Y_f into `yf` (3, 3), τ_f into `tf` (3,)."""
     alpha, beta, hb, a_d = k
     z, c = _bases(eta[1], eta[2], eta_dot[0], eta_dot[1], eta_dot[2])
-    yf = np.empty(9)
     for i in range(9):
         zf = alpha * st[i] + beta * z[i]
         gf = alpha * st[9 + i] + hb * (c[i] + st[21 + i])
         st[i], st[9 + i], st[21 + i] = zf, gf, c[i]
-        yf[i] = a_d * (z[i] - zf) - gf
-    tf = np.empty(3)
+        yf[i // 3, i % 3] = a_d * (z[i] - zf) - gf
     for i in range(3):
         tf[i] = st[18 + i] = alpha * st[18 + i] + hb * (tau[i] + st[30 + i])
         st[30 + i] = tau[i]
-    return yf, tf
 
 
 class FilteredRegressor:
     """Streams (η, η̇, τ_η) samples into (Y_f, τ_f) with Y_f p = τ_f.
 
-    ``y_f`` / ``tau_f`` are new arrays each step; the fast path also keeps them as plain floats
-    (``y_f_list`` row-major 9, ``tau_f_list`` 3) for callers that compute on floats."""
+    ``y_f`` / ``tau_f`` are new arrays each step; ``y_f_list`` (row-major 9) / ``tau_f_list`` (3) give them
+    as plain floats for callers that compute on floats."""
 
     def __init__(self, bandwidth_rad_s: float, fast: bool = True) -> None:
         if not (math.isfinite(bandwidth_rad_s) and bandwidth_rad_s > 0.0):
@@ -124,10 +121,18 @@ class FilteredRegressor:
         self._t_prev = None
         self.y_f = np.zeros((3, 3))
         self.tau_f = np.zeros(3)
-        self.y_f_list = [0.0] * 9
-        self.tau_f_list = [0.0] * 3
         self.age_s = 0.0         # time since the first sample (transient decays as e^{−a·age})
         self._dt_key = None      # (dt, alpha, beta·½, a_d) of the last dt (constant in practice)
+
+    @property
+    def y_f_list(self) -> list[float]:
+        """Y_f as plain floats, row-major 9."""
+        return self.y_f.ravel().tolist()
+
+    @property
+    def tau_f_list(self) -> list[float]:
+        """τ_f as plain floats (3)."""
+        return self.tau_f.tolist()
 
     def update(self, eta, eta_dot, tau_eta_n_m, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Add the sample at t_k; return (Y_f (3×3), τ_f (3,)) at t_k."""
@@ -164,9 +169,7 @@ class FilteredRegressor:
         if self._zf is None:
             z, c = bases_fast(eta, eta_dot)
             self._zf = np.concatenate([z, c, tau, c, tau])     # the state of _recursion
-            yf = [-x for x in c]
-            self.y_f_list, self.tau_f_list = yf, tau.tolist()
-            self.y_f = np.array(yf).reshape(3, 3)
+            self.y_f = -np.array(c).reshape(3, 3)
             self.tau_f = tau.copy()
             return self.y_f, self.tau_f
         key = self._dt_key
@@ -174,9 +177,7 @@ class FilteredRegressor:
             alpha = math.exp(-self.bandwidth_rad_s * dt_s)
             beta = 1.0 - alpha
             key = self._dt_key = (dt_s, (alpha, beta, beta * 0.5, beta / (alpha * dt_s)))
-        yf, tf = _recursion(self._zf, np.asarray(eta, dtype=float), np.asarray(eta_dot, dtype=float), tau, key[1])
-        self.y_f_list, self.tau_f_list = yf.tolist(), tf.tolist()
-        self.y_f = yf.reshape(3, 3)
-        self.tau_f = tf
+        self.y_f, self.tau_f = yf, tf = np.empty((3, 3)), np.empty(3)
+        _recursion(self._zf, np.asarray(eta, dtype=float), np.asarray(eta_dot, dtype=float), tau, key[1], yf, tf)
         self.age_s += dt_s
         return self.y_f, self.tau_f

@@ -177,9 +177,11 @@ class GradientInertiaLaw:
         self.p0 = np.asarray(_vec3(p0_kg_m2, "p0_kg_m2"))
         self.p_hat = project_point(self.p0, bounds)
         self._rows = np.asarray(config.rows)
-        self._g = (np.array(config.gamma, float), np.array(config.gamma_f, float), float(config.sigma_1_s),
-                   float(config.dead_zone_rad_s), bool(any(config.gamma_f)))            # update_fast's constants
-        self._box = (np.array(bounds.lower, float), np.array(bounds.upper, float))
+        # update_fast's arrays (laws/inertia_terms.py gradient_step): rows (p̂, p̂₀, Γ, Γ_f, lower, upper), the
+        # masks, (σ, dead zone, composite on, dt)
+        self._vec = np.array([self.p_hat, self.p0, config.gamma, config.gamma_f, bounds.lower, bounds.upper], float)
+        self._masks = np.array([config.rows, config.rows], bool)
+        self._scal = np.array([config.sigma_1_s, config.dead_zone_rad_s, float(any(config.gamma_f)), 0.0])
 
     def update(self, terms: TrackingTerms, dt_s: float, y_f=None, tau_f=None, pe_rows=None) -> np.ndarray:
         """One step; returns p̂ (kg m²). y_f/tau_f (+ pe_rows mask) enable the composite term."""
@@ -199,9 +201,12 @@ class GradientInertiaLaw:
 
     def update_fast(self, s, y, dt_s: float, y_f, tau_f, pe_rows) -> None:
         """:meth:`update` compiled (laws/inertia_terms.py), from eq. (6)'s s and Y; p̂ into ``self.p_hat``."""
-        m = self._rows if pe_rows is None else np.asarray(pe_rows, bool)
-        self.p_hat = compiled.gradient_step((self.p_hat, self.p0), (s, y), (y_f, tau_f), (self._rows, m),
-                                            self._g + (float(dt_s),), self._box)
+        v, masks = self._vec, self._masks
+        v[0] = self.p_hat
+        masks[1] = self.config.rows if pe_rows is None else pe_rows
+        self._scal[3] = dt_s
+        compiled.gradient_step(v, s, y, y_f, tau_f, masks, self._scal)
+        self.p_hat = v[0].copy()
 
 
 # --- lag-aware identifier -----------------------------------------------------------------
@@ -231,6 +236,8 @@ class LagAwareIdentifier:
         self._ph = self.p_hat.copy()
         self._box = (np.array(bounds.lower, float), np.array(bounds.upper, float))
         self._forget_key = None
+        n = len(self._idx)
+        self._out = (np.empty((n, 3)), np.empty(n), np.empty(n))   # identifier_step's rows, targets, residuals
 
     def restart(self) -> None:
         """After a gap in the samples: the filters start again from the next sample (as if its past were
@@ -281,13 +288,13 @@ class LagAwareIdentifier:
         fk = self._forget_key
         if fk is None or fk[0] != dt_s:
             fk = self._forget_key = (dt_s, math.exp(-dt_s / t_f) if math.isfinite(t_f) else -1.0)
-        ok, ys, resid = _identifier_step(self._ph, self._pm, reg.y_f, reg.tau_f, self._idx, self._box,
-                                         (self._r, fk[1], self._p_max_trace))
-        if not ok:
+        out = self._out
+        if not _identifier_step(self._ph, self._pm, reg.y_f, reg.tau_f, self._idx, self._box,
+                                (self._r, fk[1], self._p_max_trace), out):
             return
         self.p_hat = self._ph.copy()
-        self.last_residual = resid
-        self.excitation.update(ys, resid, dt_s)
+        self.last_residual = out[2].copy()
+        self.excitation.update(out[0], out[2], dt_s)
         self.learned_s += dt_s
 
     def _p_matrix(self) -> np.ndarray:
@@ -336,8 +343,19 @@ class InertiaAdaptiveController:
         # identifier with its interface (laws/inertia_commanded.py: commanded outputs)
         self.identifier = (LagAwareIdentifier(identifier, p0_kg_m2, bounds, fast=fast)
                            if isinstance(identifier, IdentifierConfig) else identifier)
-        self.last_terms: TrackingTerms | None = None
-        self._k = (gains.lam_1_s, np.array(gains.kp_n_m_per_rad, float), np.array(gains.kd_n_m_s_per_rad, float))
+        self._terms: TrackingTerms | None = None
+        self._stepped = False
+        # the fast path's arrays: Λ, rows (Kp, Kd), the terms' rows (η̃, η̃̇, u, v, s), Y, τ_η
+        self._lam, self._kk = gains.lam_1_s, np.array([gains.kp_n_m_per_rad, gains.kd_n_m_s_per_rad], float)
+        self._buf, self._y, self._tau = np.zeros((5, 3)), np.zeros((3, 3)), np.zeros(3)
+
+    @property
+    def last_terms(self) -> TrackingTerms | None:
+        """The last step's eq. (6) terms (None before the first step)."""
+        if self.fast and self._stepped:
+            b = self._buf.copy()
+            return TrackingTerms(b[0], b[1], b[2], b[3], b[4], self._y.copy())
+        return self._terms
 
     @property
     def p_hat(self) -> np.ndarray:
@@ -357,7 +375,7 @@ class InertiaAdaptiveController:
         if self.fast:
             return self._update_fast(eta, eta_dot, reference, dt_s, adapt)
         terms = tracking_terms(self.gains, eta, eta_dot, *reference)
-        self.last_terms = terms
+        self._terms = terms
         if adapt:
             gf = self.identifier.regressor
             self.gradient.update(terms, dt_s, gf.y_f, gf.tau_f, self.identifier.config.rows)
@@ -365,12 +383,14 @@ class InertiaAdaptiveController:
 
     def _update_fast(self, eta, eta_dot, reference, dt_s: float, adapt: bool) -> np.ndarray:
         """:meth:`update` after the identifier's step, compiled (laws/inertia_terms.py)."""
-        lam, kp, kd = self._k
-        e, de, u, v, s, y = compiled.tracking_compiled(np.asarray(eta, float), np.asarray(eta_dot, float),
-                                              tuple(np.asarray(r, float) for r in reference), lam)
-        self.last_terms = TrackingTerms(e, de, u, v, s, y)
+        buf, y = self._buf, self._y
+        eta_d, eta_dot_d, eta_ddot_d = reference
+        compiled.tracking_compiled(np.asarray(eta, float), np.asarray(eta_dot, float), np.asarray(eta_d, float),
+                                   np.asarray(eta_dot_d, float), np.asarray(eta_ddot_d, float), self._lam, buf, y)
+        self._stepped = True
         if adapt:
             gf = self.identifier.regressor
-            self.gradient.update_fast(s, y, dt_s, gf.y_f, gf.tau_f, self.identifier.config.rows)
+            self.gradient.update_fast(buf[4], y, dt_s, gf.y_f, gf.tau_f, self.identifier.config.rows)
         p = self.gradient.p_hat if self.use == "gradient" else self.identifier.p_hat
-        return compiled.paper_torque_compiled(kp, kd, e, de, y, p)
+        compiled.paper_torque_compiled(self._kk, buf, y, p, self._tau)
+        return self._tau.copy()

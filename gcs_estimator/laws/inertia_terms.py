@@ -50,36 +50,35 @@ def paper_torque(gains, terms: TrackingTerms, p_hat) -> np.ndarray:
 
 
 @njit(cache=True)
-def tracking_compiled(eta, eta_dot, ref, lam):
-    """:func:`tracking_terms`' (η̃, η̃̇, u, v, s, Y) of eq. (6) from η, η̇, ref = (η_d, η̇_d, η̈_d) and Λ (3,)."""
-    eta_d, eta_dot_d, eta_ddot_d = ref
-    e = eta_d - eta
-    de = eta_dot_d - eta_dot
-    u = eta_ddot_d + lam * de
-    v = eta_dot_d + lam * e
-    return e, de, u, v, de + lam * e, _Y(eta, u, v, eta_dot)
-
-
-@njit(cache=True)
-def paper_torque_compiled(kp, kd, e, de, y, p_hat):
-    """τ_η = Kp η̃ + Kd η̃̇ + Y p̂ (eq. 10)."""
-    out = np.empty(3)
+def tracking_compiled(eta, eta_dot, eta_d, eta_dot_d, eta_ddot_d, lam, out, y) -> None:
+    """:func:`tracking_terms` into `out` (5, 3) = rows (η̃, η̃̇, u, v, s) and `y` (3, 3) = Y, from η, η̇, the
+    reference (η_d, η̇_d, η̈_d) and Λ (3,)."""
     for i in range(3):
-        out[i] = kp[i] * e[i] + kd[i] * de[i] + (y[i, 0] * p_hat[0] + y[i, 1] * p_hat[1] + y[i, 2] * p_hat[2])
-    return out
+        e = eta_d[i] - eta[i]
+        de = eta_dot_d[i] - eta_dot[i]
+        out[0, i], out[1, i] = e, de
+        out[2, i] = eta_ddot_d[i] + lam[i] * de
+        out[3, i] = eta_dot_d[i] + lam[i] * e
+        out[4, i] = de + lam[i] * e
+    y[:, :] = _Y(eta, out[2], out[3], eta_dot)
 
 
 @njit(cache=True)
-def gradient_step(p, terms, f, masks, g, box):
-    """One Euler step of eq. (11): p = (p̂, p̂₀), terms = (s, Y), f = (Y_f, τ_f), masks = (rows of Yᵀ s,
-    rows of the composite term), g = (Γ, Γ_f, σ, dead zone, composite on, dt), box = (lower, upper).
-    Returns the new p̂ = clip(p̂ + dt Proj(ṗ))."""
-    p_hat, p0 = p
-    s_in, y = terms
-    yf, tau_f = f
-    rows, m = masks
-    gamma, gamma_f, sigma, dead, use_f, dt = g
-    lo, hi = box
+def paper_torque_compiled(gains, terms, y, p_hat, out) -> None:
+    """τ_η = Kp η̃ + Kd η̃̇ + Y p̂ (eq. 10) into `out` (3,); gains = rows (Kp, Kd), terms = rows (η̃, η̃̇, ...)."""
+    for i in range(3):
+        out[i] = (gains[0, i] * terms[0, i] + gains[1, i] * terms[1, i]
+                  + (y[i, 0] * p_hat[0] + y[i, 1] * p_hat[1] + y[i, 2] * p_hat[2]))
+
+
+@njit(cache=True)
+def gradient_step(vec, s_in, y, yf, tau_f, masks, scal) -> None:
+    """One Euler step of eq. (11), p̂ ← clip(p̂ + dt Proj(ṗ)) in vec[0]. vec (6, 3) = rows (p̂, p̂₀, Γ, Γ_f,
+    lower, upper); s, Y of eq. (6); Y_f, τ_f of the filtered regressor; masks (2, 3) = rows (rows of Yᵀ s, rows
+    of the composite term); scal = (σ, dead zone, composite on (1/0), dt)."""
+    p_hat, p0, gamma, gamma_f, lo, hi = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5]
+    rows, m = masks[0], masks[1]
+    sigma, dead, use_f, dt = scal[0], scal[1], scal[2], scal[3]
     s = np.zeros(3)
     for j in range(3):
         if rows[j]:
@@ -91,7 +90,7 @@ def gradient_step(p, terms, f, masks, g, box):
     if sigma > 0.0:
         for a in range(3):
             p_dot[a] -= sigma * (p_hat[a] - p0[a])
-    if use_f:
+    if use_f != 0.0:
         r = np.zeros(3)
         for j in range(3):
             if m[j]:
@@ -102,11 +101,8 @@ def gradient_step(p, terms, f, masks, g, box):
                 if m[j]:
                     acc += yf[j, a] * r[j]
             p_dot[a] += gamma_f[a] * acc
-    out = np.empty(3)
     for a in range(3):
         d = p_dot[a]
         if (p_hat[a] <= lo[a] and d < 0.0) or (p_hat[a] >= hi[a] and d > 0.0):
             d = 0.0
-        v = p_hat[a] + dt * d
-        out[a] = min(max(v, lo[a]), hi[a])
-    return out
+        p_hat[a] = min(max(p_hat[a] + dt * d, lo[a]), hi[a])

@@ -91,15 +91,14 @@ def small_inverse(s):
 
 
 @njit(cache=True)
-def identifier_step(ph, p, yf, tf, idx, box, k):
+def identifier_step(ph, p, yf, tf, idx, box, k, out):
     """laws/inertia.py ``LagAwareIdentifier.update_fast``'s learning step, in place on p̂ ph (3,) and P p (3, 3):
     rows `idx` of (Y_f (3, 3), τ_f (3,)), one :func:`rls_step_compiled`, then forgetting while P stays below
-    its prior; `k` = (r, λ (≤ 0: none), the prior's trace). Returns (ok, Y rows, residuals τ − Y p̂⁺);
-    ok is False, nothing changed, when a used row holds a non-finite value."""
+    its prior; `k` = (r, λ (≤ 0: none), the prior's trace). `out` = (Y rows (n, 3), their τ_f (n,), residuals
+    τ − Y p̂⁺ (n,)), filled. Returns False, with p̂ and P unchanged, when a used row holds a non-finite value."""
     r_var, lam, p_max_trace = k
+    ys, ts, resid = out
     n = idx.shape[0]
-    ys = np.empty((n, 3))
-    ts = np.empty(n)
     ok = True
     for j in range(n):
         i = idx[j]
@@ -109,14 +108,13 @@ def identifier_step(ph, p, yf, tf, idx, box, k):
             ys[j, c] = yf[i, c]
             ok = ok and math.isfinite(ys[j, c])
     if not ok:
-        return False, ys, ts
+        return False
     rls_step_compiled(ph, p, ys, ts, r_var, box)
     # Forget only while P is below its prior: unexcited directions must not wind up.
     if lam > 0.0 and (p[0, 0] + p[1, 1] + p[2, 2]) / lam <= p_max_trace:
         for i in range(3):
             for c in range(3):
                 p[i, c] = p[i, c] / lam
-    resid = np.empty(n)
     for j in range(n):
         resid[j] = ts[j] - (ys[j, 0] * ph[0] + ys[j, 1] * ph[1] + ys[j, 2] * ph[2])
-    return True, ys, resid
+    return True
