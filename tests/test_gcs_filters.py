@@ -102,6 +102,28 @@ def test_filtered_state_beats_raw_telemetry():
     assert np.max(np.abs(np.diff(est_eta[:, 0]))) < 0.01 and est_eta[-1, 0] > math.pi
 
 
+@pytest.mark.parametrize("fuse_accel", [True, False])
+def test_compiled_state_step_equals_filter_by_filter_step(fuse_accel):
+    # GIVEN the same data with dt jitter and a restart mid-run, WHEN run through StateFilters' compiled step
+    # (fast=True: _fuse, both filters and the bias loop in one call) and filter by filter (fast=False)
+    # THEN the states and the gyro-bias estimates agree to round-off (the same arithmetic, the same gains)
+    cfg = FilterConfig(fuse_accel=fuse_accel)
+    t, eta, eta_dot, _, z = _truth(4.0)
+    s = _telemetry(t, eta, eta_dot, z, cfg, seed=5)
+    s[1::7, tm.DT_S] = 1.08 * DT
+    s[500, tm.RESTART] = 1.0
+    s[:, tm.GYRO_FRD_RAD_S] += (0.01, -0.02, 0.015)              # a bias for the loop to find
+    fast, ref = StateFilters(cfg, DT, fast=True), StateFilters(cfg, DT, fast=False)
+    for a, b in zip(_run(fast, s), _run(ref, s)):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(fast.gyro_bias_eta, ref.gyro_bias_eta, rtol=1e-9, atol=1e-15)
+    assert np.abs(fast.gyro_bias_eta).max() > 1e-3              # the bias loop moved
+    bad = s[10].copy()
+    bad[tm.RPY_RAD.start + 1] = math.pi / 2                      # θ = 90°: W_η singular
+    with pytest.raises(ValueError):
+        fast.update(bad)
+
+
 def test_steady_state_path_equals_filterpy_path():
     # GIVEN the same data, WHEN run through filterpy's KalmanFilter (started at the
     # steady-state covariance) and through the lean steady-state path THEN the two agree to

@@ -42,7 +42,8 @@ from scipy.linalg import solve_discrete_are
 from gcs_estimator.estimation import frames
 from gcs_estimator.link import telemetry as tm
 from gcs_estimator.config.service import FilterConfig
-from gcs_estimator.model.rotations import eta_dot_from_omega_floats
+from gcs_estimator.model.constants import G_M_S2
+from gcs_estimator.model.rotations import COS_THETA_MIN, eta_dot_from_omega_floats
 
 _TWO_PI = 2.0 * math.pi
 GYRO_BIAS_TIME_S = 5.0         # s, time constant of the gyro-bias estimate (StateFilters)
@@ -269,7 +270,7 @@ class StateFilters:
     Raises ValueError at θ = ±90° (W_η singular).
     """
 
-    def __init__(self, cfg: FilterConfig, dt_nominal_s: float, steady_state: bool = True) -> None:
+    def __init__(self, cfg: FilterConfig, dt_nominal_s: float, steady_state: bool = True, fast: bool = True) -> None:
         self.attitude = AttitudeFilter(cfg, dt_nominal_s, steady_state)
         self.vertical = VerticalFilter(cfg, dt_nominal_s, steady_state)
         # views of the outputs
@@ -281,10 +282,34 @@ class StateFilters:
         # angle innovation, which a rate bias b makes −c b on average (c, s: the steady-state filter's DC
         # response, _bias_c_s): b̂ ← b̂ − (dt / (GYRO_BIAS_TIME_S c)) y_angle, a first-order loop of time
         # constant GYRO_BIAS_TIME_S. (W_η⁻¹ b is taken as constant: exact level, a few % off at 10° tilt.)
-        self.gyro_bias_eta = [0.0, 0.0, 0.0]
+        self.gyro_bias_eta = np.zeros(3)
         self._bias_rate = 1.0 / (GYRO_BIAS_TIME_S * _bias_c_s(self.attitude.gain(dt_nominal_s)))
+        # fast (steady state, both filters started): one compiled step (_fuse) with both filters' gains packed
+        # per dt (_packed_gains); else the step below, filter by filter
+        self.fast = bool(fast) and steady_state
+        self._packed: dict[float, np.ndarray] = {}
+
+    def _packed_gains(self, dt: float) -> np.ndarray:
+        """(2, 27): per filter (attitude, vertical) F_T (9), H_T (3 m), K_T (m 3) of its design for dt."""
+        g = self._packed.get(dt)
+        if g is None:
+            if len(self._packed) >= _MAX_CACHED_DT:
+                self._packed.clear()
+            g = self._packed[dt] = np.zeros((2, 27))
+            for row, f in zip(g, (self.attitude, self.vertical)):
+                d = f.gain(dt)
+                m = d.H_T.shape[1]
+                row[:9], row[9:9 + 3 * m], row[9 + 3 * m:9 + 6 * m] = d.F_T.ravel(), d.H_T.ravel(), d.K_T.ravel()
+        return g
 
     def update(self, sample: np.ndarray) -> None:
+        a, v = self.attitude, self.vertical
+        if self.fast and sample[tm.RESTART] == 0.0 and a.initialized and v.initialized:
+            dt = float(sample[tm.DT_S])
+            if _fuse(sample, self.gyro_bias_eta, a.x, a.innovation, v.x, v.innovation, self._packed_gains(dt),
+                     dt * self._bias_rate) != 0:
+                eta_dot_from_omega_floats(float(sample[4]), float(sample[3]), 0.0, 0.0, 0.0)   # raises (W_η)
+            return
         s = sample.tolist()
         roll, pitch, yaw = s[3:6]
         dps, dth, dph = eta_dot_from_omega_floats(pitch, roll, *s[9:12])    # η̇ = W_η⁻¹ ω (gyro p, q, r)
@@ -305,3 +330,36 @@ class StateFilters:
             b[0] -= k * y[0]
             b[1] -= k * y[1]
             b[2] -= k * y[2]
+
+
+@njit(cache=True)
+def _fuse(s, bias, xa, ia, xv, iv, gains, k) -> int:
+    """:meth:`StateFilters.update` for a sample that continues the time chain, compiled (numba, no fastmath):
+    the same measurements (η, η̇ = W_η⁻¹ gyro − b̂, z_up, vz_up[, a_up]), both filters' steady-state steps
+    (:func:`_steady_update`, gains packed as StateFilters._packed_gains) and the bias loop (k = dt / (T c)).
+    Returns 1, nothing changed, where cos θ is below COS_THETA_MIN (W_η singular), else 0."""
+    roll, pitch, yaw = s[3], s[4], s[5]
+    ct = math.cos(pitch)
+    if not abs(ct) >= COS_THETA_MIN:
+        return 1
+    sp, cp = math.sin(roll), math.cos(roll)
+    p, q, r = s[9], s[10], s[11]
+    psi_d = (sp * q + cp * r) / ct
+    za = np.empty((3, 2))
+    za[0, 0], za[0, 1] = yaw, psi_d - bias[0]
+    za[1, 0], za[1, 1] = pitch, (cp * q - sp * r) - bias[1]
+    za[2, 0], za[2, 1] = roll, (p + math.sin(pitch) * psi_d) - bias[2]
+    m = iv.shape[1]
+    zv = np.empty((1, m))
+    zv[0, 0], zv[0, 1] = -s[_Z_NED], -s[_VZ_NED]
+    if m == 3:
+        st, ct2, sp2, cp2 = math.sin(pitch), math.cos(pitch), math.sin(roll), math.cos(roll)
+        zv[0, 2] = st * s[12] - ct2 * sp2 * s[13] - ct2 * cp2 * s[14] - G_M_S2
+    g = gains[0]
+    _steady_update(xa, za, g[:9].reshape(3, 3), g[9:15].reshape(3, 2), g[15:21].reshape(2, 3), True, ia)
+    g = gains[1]
+    _steady_update(xv, zv, g[:9].reshape(3, 3), g[9:9 + 3 * m].reshape(3, m), g[9 + 3 * m:9 + 6 * m].reshape(m, 3),
+                   False, iv)
+    for i in range(3):
+        bias[i] -= k * ia[i, 0]
+    return 0
