@@ -14,6 +14,7 @@ $(VENV)/.installed: pyproject.toml Makefile
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test]'
 	$(PY) -m pip install -q --no-deps '$(MAVPROXY)'
+	$(PY) -m sweeplab.warm_jit    # compile the numba kernels once (sweeplab/warm_jit.py)
 	touch $@
 
 install: $(VENV)/.installed

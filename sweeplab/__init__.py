@@ -16,4 +16,5 @@ imports it except lazily, for ``gcs-estimator sweep``):
 - ``table``      the Parquet result table (atomic rewrites: a partial table is always usable)
 - ``report``     tables (text/markdown) and PNG plots from the table
 - ``cli``        ``gcs-estimator sweep`` (docs/sweeps.md)
+- ``warm_jit``   one short flight that compiles and caches the numba kernels (``make install`` runs it)
 """
