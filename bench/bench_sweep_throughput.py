@@ -35,12 +35,14 @@ from sweeplab.spec import Spec, run_id  # noqa: E402
 
 
 def split_times(setup) -> tuple[float, float, float]:
-    """(service side, batch-reference collector, total) µs per step of one in-process flight: the service
-    side is InProcessGcs.on_datagram (decode, assemble, filters, laws, mixer, command framing), timed
-    around each call; the vehicle side (World physics + sensors + its link) is the rest."""
+    """(service side, batch-reference collector, total) CPU µs per step of one in-process flight: the service
+    side is InProcessGcs.on_datagram (decode, assemble, filters, laws, mixer, command framing), timed in
+    thread CPU time around each call (the collector inside it, apart); the vehicle side (World physics +
+    sensors + its link) is the rest of the flight's CPU time. CPU time, so the split holds on a loaded
+    machine; the two timer calls per part add ~1 µs per step."""
     acc = {"svc": 0.0, "ref": 0.0}
     orig = inproc.InProcessGcs.on_datagram
-    pc = time.perf_counter
+    pc = time.thread_time
 
     def timed(self, data):
         t0 = pc()
@@ -56,11 +58,13 @@ def split_times(setup) -> tuple[float, float, float]:
 
     inproc.InProcessGcs.on_datagram = timed
     try:
+        c0 = time.process_time()
         r = fly_inprocess(setup, on_step=timed_ref)
+        cpu = time.process_time() - c0
     finally:
         inproc.InProcessGcs.on_datagram = orig
     n = r.steps
-    return acc["svc"] / n * 1e6, acc["ref"] / n * 1e6, r.wall_time_s / n * 1e6
+    return acc["svc"] / n * 1e6, acc["ref"] / n * 1e6, cpu / n * 1e6
 
 
 def single_flight(tmp: Path) -> None:
@@ -88,9 +92,9 @@ def single_flight(tmp: Path) -> None:
           f"{u.wall_time_s / steps * 1e6:6.0f} us/step  (flight only; {u_total:.1f} s with start-up)")
     print(f"  in process / UDP            {r0.real_time_factor / u.summary.real_time_factor:6.2f}x")
     svc, ref, tot = split_times(setup)
-    print(f"  where an in-process step goes: service {svc - ref:.0f} us (decode, filters, laws, mixer, framing), "
-          f"batch LS collector {ref:.0f} us, vehicle {tot - svc:.0f} us (physics, sensors, encode, its link); "
-          f"total {tot:.0f} us")
+    print(f"  where an in-process step goes (CPU): service {svc - ref:.0f} us (decode, filters, laws, mixer, "
+          f"framing), batch LS collector {ref:.0f} us, vehicle {tot - svc:.0f} us (physics, sensors, encode, its "
+          f"link); total {tot:.0f} us")
 
 
 def sweep_rate(n: int, duration_s: float, workers: int, out: Path) -> tuple[float, float, float]:
