@@ -13,8 +13,8 @@ share of a lockstep step). The telemetry period is fixed (µs timestamps, one va
 lockstep), so the gain converges to a constant. ``steady_state=True`` (default) designs
 the filter with filterpy (F, Q, H, R in a ``filterpy.kalman.KalmanFilter``), solves the
 discrete Riccati equation once per dt bin (below) and then runs
-x⁺ = F x + K (z − H F x) for all axes at once, in numpy (a plain-float twin saved 4.6 µs per step,
-under bench/bench_fast_paths.py's bar, and was removed). Started at the steady-state covariance the
+x⁺ = F x + K (z − H F x) for all axes at once, compiled with numba (:func:`_steady_update`; StateFilters
+runs both filters and the gyro-bias loop in one compiled call, :func:`_fuse`). Started at the steady-state covariance the
 two paths are the same filter (tested to 1e-9); a dropped sample (dt = 2 T) uses the
 steady gain for 2 T, a small sub-optimality. ``steady_state=False`` runs filterpy itself.
 

@@ -8,7 +8,7 @@ the readable path bit for bit (tests/test_sim_fastpath.py, tests/test_sim_physic
 The loop is compiled with numba (``@njit(cache=True)``, no fastmath: IEEE arithmetic in the same
 operation order as the readable twin, so the numbers are the same bits). The compiled code is cached
 beside this file (``__pycache__``, or NUMBA_CACHE_DIR): the first process after an install compiles it
-(~1-2 s), every later process loads it.
+(2-4 s on this machine; `make install` does it, sweeplab/warm_jit.py), every later process loads it.
 """
 
 from __future__ import annotations
