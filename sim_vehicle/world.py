@@ -31,6 +31,7 @@ from sim_vehicle import scenario as scenario_mod
 from sim_vehicle.config import VehicleConfig
 from sim_vehicle.physics import actuators as act_mod
 from sim_vehicle.physics import battery as battery_mod
+from sim_vehicle.physics import fused
 from sim_vehicle.scenario import Scenario, WindModel
 from sim_vehicle.sensors import Sensors
 
@@ -71,6 +72,8 @@ class World:
     def _setup_realism(self, drift_seq, esc_seq, clock_seq) -> None:
         r = self.cfg.realism
         self._fx = physics.effects_of(self.cfg)
+        if self._fx is None:
+            fused.warm_up()            # the compiled control step loaded before the first step (fused.py)
         self._act = r.actuators if r.actuators.enabled else None
         self._bat = r.battery if r.battery.enabled else None
         self._map_command = self._act is not None or self._bat is not None

@@ -288,6 +288,8 @@ class StateFilters:
         # per dt (_packed_gains); else the step below, filter by filter
         self.fast = bool(fast) and steady_state
         self._packed: dict[float, np.ndarray] = {}
+        if self.fast:
+            _warm_up(self)
 
     def _packed_gains(self, dt: float) -> np.ndarray:
         """(2, 27): per filter (attitude, vertical) F_T (9), H_T (3 m), K_T (m 3) of its design for dt."""
@@ -330,6 +332,19 @@ class StateFilters:
             b[0] -= k * y[0]
             b[1] -= k * y[1]
             b[2] -= k * y[2]
+
+
+_WARM: list[bool] = []     # _warm_up ran in this process
+
+
+def _warm_up(f: StateFilters) -> None:
+    """Call the compiled step once on scratch copies of ``f``'s arrays (the same types as the flight's): numba's
+    start-up (~0.35 s) and the cache load happen here, before a flight, not on its first sample."""
+    if not _WARM:
+        a, v = f.attitude, f.vertical
+        _fuse(np.zeros(tm.SAMPLE_SIZE), np.zeros(3), a.x.copy(), a.innovation.copy(), v.x.copy(),
+              v.innovation.copy(), np.zeros((2, 27)), 0.0)
+        _WARM.append(True)
 
 
 @njit(cache=True)

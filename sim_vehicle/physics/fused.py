@@ -200,3 +200,16 @@ def control_steps(s: list, c: tuple, dt: float, n_sub: int, af, edu: bool, m: fl
     if cc < _MIN_COS2_PITCH:
         raise singular_error(cc)
     return list(out)
+
+
+_WARM: list[bool] = []     # warm_up ran in this process
+
+
+def warm_up() -> None:
+    """Load the compiled loop now (or compile it, without a cache) rather than on the first control step:
+    numba's start-up (~0.35 s, more on a loaded machine) would otherwise stall the vehicle's first step
+    past a ground station's link-lost timeout. Once per process; the same argument types as the flight's."""
+    if not _WARM:
+        s = (0.0,) * 6 + (1.0, 0.0, 0.0, 0.0) + (0.0,) * 7
+        _steps(s, (1.0, 1.0, 1.0, 1.0), (0.02, 0.02, 0.04, 0.1, 0.01, 0.02, 1.0, 0.0, 0.0, 0.0, 1e-3), 1, True)
+        _WARM.append(True)
