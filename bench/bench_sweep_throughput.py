@@ -1,6 +1,7 @@
 """Sweep throughput: flights per hour with 1 and 2 Dask workers, and the in-process flight's speed.
 
-1. One flight (pitch_inertia, 60 s of vehicle time, default vehicle, seed 0) in this process
+1. One flight (pitch_inertia, 60 s of vehicle time, default vehicle, seed 0) in this process, after a
+   short first flight that pays numba's start-up (printed apart; a sweep worker pays it once)
    (sweeplab/inproc.py, with the batch-reference collector as in a sweep, and without it) and the same
    flight over UDP lockstep (``gcs-estimator experiment``: service + sim-vehicle subprocess): vehicle s
    per wall s of each, and the ratio.
@@ -70,6 +71,10 @@ def split_times(setup) -> tuple[float, float, float]:
 def single_flight(tmp: Path) -> None:
     run = {"experiment": "pitch_inertia", "seed": 0}
     setup = build_setup(run)
+    t0 = time.perf_counter()
+    fly_inprocess(build_setup({**run, "duration_s": 21.0}))   # the process's first flight: numba start-up
+    print(f"first in-process flight of this process (21 s, numba start-up and cache load): "
+          f"{time.perf_counter() - t0:.1f} s wall")
     c0 = time.process_time()
     r0 = fly_inprocess(setup)
     cpu0 = time.process_time() - c0
