@@ -42,11 +42,12 @@ import numpy as np
 
 from gcs_estimator.config.experiment import InertiaGradientSection as _G, InertiaIdentifierSection as _I
 from gcs_estimator.config.experiment import InertiaSection as _S
+from gcs_estimator.laws import inertia_terms as compiled
 from gcs_estimator.laws.excitation import ExcitationConfig, ExcitationMonitor
 from gcs_estimator.laws.filtered_regressor import FilteredRegressor
 from gcs_estimator.laws.projection import ParameterBox, project_point, project_rate
-from gcs_estimator.laws.rls import rls_step, rls_step_floats
-from gcs_estimator.model import Y as _Y
+from gcs_estimator.laws.rls import identifier_step as _identifier_step, rls_step
+from gcs_estimator.laws.inertia_terms import TrackingTerms, paper_torque, tracking_terms
 from gcs_estimator.model.rotations import tau_eta_from_tau_body, tau_eta_from_tau_body_floats
 
 __all__ = ["RIG_ROWS", "PITCH_ROWS", "ROLL_ROWS", "ALL_ROWS", "TrackingGains", "GradientLawConfig", "IdentifierConfig",
@@ -148,36 +149,7 @@ class IdentifierConfig:
         object.__setattr__(self, "rows", _mask(self.rows, "IdentifierConfig.rows"))
 
 
-# --- eq. (6), (10) ----------------------------------------------------------------------
-@dataclass(frozen=True)
-class TrackingTerms:
-    eta_err: np.ndarray       # η̃ = η_d − η, rad
-    eta_dot_err: np.ndarray   # η̃̇, rad/s
-    u: np.ndarray             # η̈_d + Λ η̃̇, rad/s²
-    v: np.ndarray             # η̇_d + Λ η̃, rad/s
-    s: np.ndarray             # η̃̇ + Λ η̃, rad/s
-    y: np.ndarray             # Y(η, u, v, η̇), (3×3), N m per kg m²
-
-
-def tracking_terms(gains: TrackingGains, eta, eta_dot, eta_d, eta_dot_d, eta_ddot_d) -> TrackingTerms:
-    """The signals of eq. (6) and the regressor Y(η, u, v, w = η̇)."""
-    eta = np.asarray(eta, dtype=float)
-    eta_dot = np.asarray(eta_dot, dtype=float)
-    lam = gains.lam_1_s
-    e = np.asarray(eta_d, dtype=float) - eta
-    de = np.asarray(eta_dot_d, dtype=float) - eta_dot
-    u = np.asarray(eta_ddot_d, dtype=float) + lam * de
-    v = np.asarray(eta_dot_d, dtype=float) + lam * e
-    return TrackingTerms(e, de, u, v, de + lam * e, _Y(eta, u, v, eta_dot))
-
-
-def paper_torque(gains: TrackingGains, terms: TrackingTerms, p_hat) -> np.ndarray:
-    """τ_η = Kp η̃ + Kd η̃̇ + Y p̂  (eq. 10), N m in (ψ, θ, φ)."""
-    return (np.asarray(gains.kp_n_m_per_rad) * terms.eta_err
-            + np.asarray(gains.kd_n_m_s_per_rad) * terms.eta_dot_err
-            + terms.y @ np.asarray(p_hat, dtype=float))
-
-
+# --- eq. (6), (10): TrackingTerms, tracking_terms, paper_torque (laws/inertia_terms.py) ---------------
 def tau_eta_from_motor_thrusts(eta, motor_thrust_n, allocation: np.ndarray) -> np.ndarray:
     """τ_η = W_ηᵀ τ_b with [T, τ_b] = A f (A from gcs_estimator.control.mixer.allocation_matrix)."""
     wrench = np.asarray(allocation, dtype=float) @ np.asarray(motor_thrust_n, dtype=float)
@@ -205,6 +177,11 @@ class GradientInertiaLaw:
         self.p0 = np.asarray(_vec3(p0_kg_m2, "p0_kg_m2"))
         self.p_hat = project_point(self.p0, bounds)
         self._rows = np.asarray(config.rows)
+        # update_fast's arrays (laws/inertia_terms.py gradient_step): rows (p̂, p̂₀, Γ, Γ_f, lower, upper), the
+        # masks, (σ, dead zone, composite on, dt)
+        self._vec = np.array([self.p_hat, self.p0, config.gamma, config.gamma_f, bounds.lower, bounds.upper], float)
+        self._masks = np.array([config.rows, config.rows], bool)
+        self._scal = np.array([config.sigma_1_s, config.dead_zone_rad_s, float(any(config.gamma_f)), 0.0])
 
     def update(self, terms: TrackingTerms, dt_s: float, y_f=None, tau_f=None, pe_rows=None) -> np.ndarray:
         """One step; returns p̂ (kg m²). y_f/tau_f (+ pe_rows mask) enable the composite term."""
@@ -221,6 +198,15 @@ class GradientInertiaLaw:
             p_dot += np.asarray(cfg.gamma_f) * (yf.T @ (np.asarray(tau_f)[m] - yf @ self.p_hat))
         self.p_hat = project_point(self.p_hat + dt_s * project_rate(self.p_hat, p_dot, self.bounds), self.bounds)
         return self.p_hat.copy()
+
+    def update_fast(self, s, y, dt_s: float, y_f, tau_f, pe_rows) -> None:
+        """:meth:`update` compiled (laws/inertia_terms.py), from eq. (6)'s s and Y; p̂ into ``self.p_hat``."""
+        v, masks = self._vec, self._masks
+        v[0] = self.p_hat
+        masks[1] = self.config.rows if pe_rows is None else pe_rows
+        self._scal[3] = dt_s
+        compiled.gradient_step(v, s, y, y_f, tau_f, masks, self._scal)
+        self.p_hat = v[0].copy()
 
 
 # --- lag-aware identifier -----------------------------------------------------------------
@@ -244,13 +230,14 @@ class LagAwareIdentifier:
         ))
         self.learned_s = 0.0
         self.last_residual = np.zeros(int(self._rows.sum()))
-        # fast path state: p̂ and P as plain floats (P row-major 9); self.p_hat / self._p mirror them
-        self._idx = tuple(i for i in range(3) if config.rows[i])
-        self._p_list = self._p.ravel().tolist()
-        self._ph_list = self.p_hat.tolist()
-        self._lo = tuple(bounds.lower)
-        self._hi = tuple(bounds.upper)
+        # fast path state: p̂ (3,) and P (3, 3) updated in place (rls.rls_step_compiled); self.p_hat mirrors p̂
+        self._idx = np.flatnonzero(self._rows)
+        self._pm = self._p.copy()
+        self._ph = self.p_hat.copy()
+        self._box = (np.array(bounds.lower, float), np.array(bounds.upper, float))
         self._forget_key = None
+        n = len(self._idx)
+        self._out = (np.empty((n, 3)), np.empty(n), np.empty(n))   # identifier_step's rows, targets, residuals
 
     def restart(self) -> None:
         """After a gap in the samples: the filters start again from the next sample (as if its past were
@@ -291,38 +278,27 @@ class LagAwareIdentifier:
         return self.p_hat.copy()
 
     def update_fast(self, eta, eta_dot, tau_eta_applied_n_m, dt_s: float, learn: bool = True) -> None:
-        """:meth:`update` on plain floats (the same RLS step; the k×k inverse, k = used rows ≤ 3, in
-        closed form). p̂ lands in ``self.p_hat`` (a new array when it changes). dt_s already checked."""
+        """:meth:`update` compiled (the same RLS step, rls.rls_step_compiled; the k×k inverse, k = used rows
+        ≤ 3, in closed form). p̂ lands in ``self.p_hat`` (a new array when it changes). dt_s already checked."""
         reg = self.regressor
         reg.update(eta, eta_dot, tau_eta_applied_n_m, dt_s)
         if not learn or reg.age_s < self._warmup_s:
             return
-        yl, tl = reg.y_f_list, reg.tau_f_list
-        ys = [yl[3 * i:3 * i + 3] for i in self._idx]
-        ts = [tl[i] for i in self._idx]
-        if not math.isfinite(sum(ts) + sum(map(sum, ys))):
-            if not (all(map(math.isfinite, ts)) and all(math.isfinite(x) for r in ys for x in r)):
-                return
-        ph, pl = rls_step_floats(self._ph_list, self._p_list, ys, ts, self._r, self._lo, self._hi)
         t_f = self.config.forgetting_time_s
-        if math.isfinite(t_f):
-            fk = self._forget_key
-            if fk is None or fk[0] != dt_s:
-                fk = self._forget_key = (dt_s, math.exp(-dt_s / t_f))
-            lam = fk[1]
-            # Forget only while P is below its prior: unexcited directions must not wind up.
-            if (pl[0] + pl[4] + pl[8]) / lam <= self._p_max_trace:
-                pl = [x / lam for x in pl]
-        q0, q1, q2 = ph
-        resid = [t - (r[0] * q0 + r[1] * q1 + r[2] * q2) for r, t in zip(ys, ts)]
-        self._ph_list, self._p_list = ph, pl
-        self.p_hat = np.array(ph)
-        self.last_residual = np.array(resid)
-        self.excitation.update(ys, resid, dt_s)
+        fk = self._forget_key
+        if fk is None or fk[0] != dt_s:
+            fk = self._forget_key = (dt_s, math.exp(-dt_s / t_f) if math.isfinite(t_f) else -1.0)
+        out = self._out
+        if not _identifier_step(self._ph, self._pm, reg.y_f, reg.tau_f, self._idx, self._box,
+                                (self._r, fk[1], self._p_max_trace), out):
+            return
+        self.p_hat = self._ph.copy()
+        self.last_residual = out[2].copy()
+        self.excitation.update(out[0], out[2], dt_s)
         self.learned_s += dt_s
 
     def _p_matrix(self) -> np.ndarray:
-        return np.array(self._p_list).reshape(3, 3) if self.fast else self._p
+        return self._pm.copy() if self.fast else self._p
 
     @property
     def covariance(self) -> np.ndarray:
@@ -367,7 +343,19 @@ class InertiaAdaptiveController:
         # identifier with its interface (laws/inertia_commanded.py: commanded outputs)
         self.identifier = (LagAwareIdentifier(identifier, p0_kg_m2, bounds, fast=fast)
                            if isinstance(identifier, IdentifierConfig) else identifier)
-        self.last_terms: TrackingTerms | None = None
+        self._terms: TrackingTerms | None = None
+        self._stepped = False
+        # the fast path's arrays: Λ, rows (Kp, Kd), the terms' rows (η̃, η̃̇, u, v, s), Y, τ_η
+        self._lam, self._kk = gains.lam_1_s, np.array([gains.kp_n_m_per_rad, gains.kd_n_m_s_per_rad], float)
+        self._buf, self._y, self._tau = np.zeros((5, 3)), np.zeros((3, 3)), np.zeros(3)
+
+    @property
+    def last_terms(self) -> TrackingTerms | None:
+        """The last step's eq. (6) terms (None before the first step)."""
+        if self.fast and self._stepped:
+            b = self._buf.copy()
+            return TrackingTerms(b[0], b[1], b[2], b[3], b[4], self._y.copy())
+        return self._terms
 
     @property
     def p_hat(self) -> np.ndarray:
@@ -384,9 +372,25 @@ class InertiaAdaptiveController:
         ground or before the excitation starts) while still controlling.
         """
         self.identifier.update(eta, eta_dot, tau_eta_applied_n_m, dt_s, learn=adapt)
+        if self.fast:
+            return self._update_fast(eta, eta_dot, reference, dt_s, adapt)
         terms = tracking_terms(self.gains, eta, eta_dot, *reference)
-        self.last_terms = terms
+        self._terms = terms
         if adapt:
             gf = self.identifier.regressor
             self.gradient.update(terms, dt_s, gf.y_f, gf.tau_f, self.identifier.config.rows)
         return paper_torque(self.gains, terms, self.p_hat)
+
+    def _update_fast(self, eta, eta_dot, reference, dt_s: float, adapt: bool) -> np.ndarray:
+        """:meth:`update` after the identifier's step, compiled (laws/inertia_terms.py)."""
+        buf, y = self._buf, self._y
+        eta_d, eta_dot_d, eta_ddot_d = reference
+        compiled.tracking_compiled(np.asarray(eta, float), np.asarray(eta_dot, float), np.asarray(eta_d, float),
+                                   np.asarray(eta_dot_d, float), np.asarray(eta_ddot_d, float), self._lam, buf, y)
+        self._stepped = True
+        if adapt:
+            gf = self.identifier.regressor
+            self.gradient.update_fast(buf[4], y, dt_s, gf.y_f, gf.tau_f, self.identifier.config.rows)
+        p = self.gradient.p_hat if self.use == "gradient" else self.identifier.p_hat
+        compiled.paper_torque_compiled(self._kk, buf, y, p, self._tau)
+        return self._tau.copy()
