@@ -157,6 +157,14 @@ def format_table(rows: list[dict], markdown: bool) -> str:
     return "\n".join(lines)
 
 
+def _write(path: str, results: list[dict]) -> None:
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_suffix(".tmp")
+    tmp.write_text(json.dumps(results, indent=1), encoding="utf-8")
+    tmp.replace(p)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
@@ -166,7 +174,8 @@ def main() -> int:
                     help="who flies the identified loop (paper: the paper's law, ours passive on the same flight)")
     ap.add_argument("--duration-s", type=float, default=None, help="shorten every flight (default: the experiment's)")
     ap.add_argument("--service-config", default=None, help="service TOML (default configs/service.toml)")
-    ap.add_argument("--json", default=None, help="write every flight's figures here")
+    ap.add_argument("--json", default=None, help="write every flight's figures here (after each flight; a run with "
+                    "the same file flies only what it lacks)")
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--table-from", default=None, help="print the table of a --json file written before (no flights)")
     args = ap.parse_args()
@@ -177,10 +186,18 @@ def main() -> int:
           f"{platform.python_version()}; {len(args.experiments)} experiments × {len(args.vehicles)} vehicles × "
           f"{len(args.seeds)} seeds × {len(args.estimators)} estimators (in-process lockstep flights)", flush=True)
     results = []
+    done = {}
+    if args.json and Path(args.json).is_file():            # resume: the flights written before are kept
+        for r in json.loads(Path(args.json).read_text()):
+            done[(r["experiment"], r["vehicle"], r["seed"], r["estimator"])] = r
     for exp in args.experiments:
         for veh in args.vehicles:
             for est in args.estimators:
                 for seed in args.seeds:
+                    if (exp, veh, seed, est) in done:
+                        results.append(done[(exp, veh, seed, est)])
+                        print(flight_line(results[-1]) + "  (from " + args.json + ")", flush=True)
+                        continue
                     try:
                         r = fly(exp, veh, seed, est, args.duration_s, args.service_config)
                     except Exception as exc:  # noqa: BLE001 — a flight that fails is a result too
@@ -189,9 +206,8 @@ def main() -> int:
                         continue
                     results.append(r)
                     print(flight_line(r), flush=True)
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(results, indent=1), encoding="utf-8")
+                    if args.json:                       # after every flight: a killed run loses one
+                        _write(args.json, list(done.values()) + [x for x in results if x not in done.values()])
     print()
     print("signed error % (estimate − truth) / truth at the end of the flight; ? = not flagged valid")
     print(format_table(summary(results), args.markdown))
