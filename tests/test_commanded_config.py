@@ -1,5 +1,5 @@
 """The service's knowledge of a vehicle that reports commanded outputs: the `[airframe]` keys
-(actuator_feedback, thrust_curve, motor_lag, thrust_reference_voltage_v), what `experiment --vehicle-config`
+(actuator_feedback, thrust_curve, motor_lag, thrust_voltage_v), what `experiment --vehicle-config`
 reads of a realistic vehicle file, and the battery voltage the telemetry assembler takes from SYS_STATUS."""
 from __future__ import annotations
 
@@ -27,19 +27,19 @@ def _service(**airframe):
 def test_defaults_are_the_contract():
     """GIVEN configs/service.toml THEN applied outputs, a linear curve, no battery compensation."""
     af = load_service_config(SERVICE).airframe
-    assert (af.actuator_feedback, af.thrust_curve, af.motor_lag, af.thrust_reference_voltage_v) == \
+    assert (af.actuator_feedback, af.thrust_curve, af.motor_lag, af.thrust_voltage_v) == \
         ("applied", (0.0, 1.0, 0.0), "identified", 0.0)
 
 
 def test_commanded_keys_parse_and_bad_values_are_one_line_errors():
     af = _service(actuator_feedback="commanded", thrust_curve=[0.0, 0.35, 0.65], motor_lag="given",
-                  thrust_reference_voltage_v=16.8).airframe
+                  thrust_voltage_v=16.8).airframe
     assert af.actuator_feedback == "commanded" and af.thrust_curve == (0.0, 0.35, 0.65) and af.motor_lag == "given"
     for key, value, words in (("actuator_feedback", "measured", "actuator_feedback"),
                               ("thrust_curve", [0.0, 0.5, 0.4], "c0 + c1 + c2 = 0.9, must be 1"),
                               ("thrust_curve", [0.0, -0.2, 1.2], "must not decrease"),
                               ("motor_lag", "guessed", "motor_lag"),
-                              ("thrust_reference_voltage_v", -1.0, "thrust_reference_voltage_v")):
+                              ("thrust_voltage_v", -1.0, "thrust_voltage_v")):
         with pytest.raises(ConfigError) as e:
             _service(**{key: value})
         msg = str(e.value)
@@ -56,7 +56,7 @@ def test_a_vehicle_file_tells_its_motor_model_and_battery(name, feedback, curve,
     still never the mass or the inertia."""
     af = read_vehicle_file(ROOT / "configs" / name).airframe
     assert af.actuator_feedback == feedback and af.thrust_curve == curve
-    assert af.thrust_reference_voltage_v == pytest.approx(volts)
+    assert af.thrust_voltage_v == pytest.approx(volts)
     assert not any(hasattr(af, k) for k in ("mass_kg", "inertia_kg_m2"))
 
 

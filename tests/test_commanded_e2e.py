@@ -30,7 +30,7 @@ def test_free_inertia_on_the_px4_450_with_commanded_outputs_reaches_the_floors(t
     assert summary.status == "completed" and code == 0
     est = json.loads((out / "estimates.json").read_text())
     service = (out / "service.toml").read_text()
-    assert 'actuator_feedback = "commanded"' in service and "thrust_reference_voltage_v = 12.6" in service
+    assert 'actuator_feedback = "commanded"' in service and "thrust_voltage_v = 12.6" in service
     errors = [abs(e / t - 1.0) for e, t in zip(est["inertia_kg_m2"], truth["inertia_kg_m2"])]
     assert errors[0] < 0.01 and errors[1] < 0.01 and errors[2] < 0.02, errors
     assert est["valid"]["inertia_kg_m2"] == [True, True, True]

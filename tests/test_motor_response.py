@@ -113,7 +113,7 @@ def test_actuation_with_commanded_feedback_models_the_thrust_and_linearizes():
     import dataclasses
     af = dataclasses.replace(load_service_config(ROOT / "configs/service.toml").airframe,
                              actuator_feedback="commanded", thrust_curve=(0.0, 0.35, 0.65),
-                             thrust_reference_voltage_v=16.8, motor_time_constant_s=0.02)
+                             thrust_voltage_v=16.8, motor_time_constant_s=0.02)
     act = Actuation(af)
     out = np.zeros(4)
     x = np.array([0.3, 0.4, 0.5, 0.6])

@@ -53,8 +53,8 @@ class AirframeConfig:
         'with commanded feedback: "identified" (the inertia identifier fits the motor time constant, '
         'separable least squares; the mass identifier uses motor_time_constant_s) | "given" '
         '(motor_time_constant_s everywhere)', ("identified", "given"), default="identified")
-    thrust_reference_voltage_v: float = number(
-        "V", "battery voltage at which max_thrust_per_motor_n holds: the thrust is scaled by (V/V_ref)² with V "
+    thrust_voltage_v: float = number(
+        "V", "battery voltage at which max_thrust_per_motor_n holds (the name of an airframe file's [motor] key): the thrust is scaled by (V/V_ref)² with V "
         "from SYS_STATUS voltage_battery (the mixer compensates, the identifiers apply it); 0 = no compensation",
         default=0.0, ge=0, le=1000)
 

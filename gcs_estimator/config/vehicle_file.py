@@ -56,7 +56,7 @@ def _motor_and_battery(doc: Mapping[str, Any]) -> dict[str, Any]:
     bat = doc.get("battery")
     if isinstance(bat, Mapping) and bat.get("enabled") is True:
         try:
-            out["thrust_reference_voltage_v"] = float(bat["cells"]) * float(bat["cell_full_v"])
+            out["thrust_voltage_v"] = float(bat["cells"]) * float(bat["cell_full_v"])
         except (KeyError, TypeError, ValueError):
             pass                  # sim-vehicle names the bad [battery] key when it starts
     return out

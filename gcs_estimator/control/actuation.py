@@ -9,7 +9,7 @@ The service's ``[airframe]`` decides (docs/service.md):
   curve and the battery's (V/V_ref)². The mass identifier takes that thrust; the inertia identifier takes the
   *drive* — the commands, the supply scale and the velocity — and applies the motor model itself, with its time constant
   identified (laws/inertia_commanded.py).
-- ``thrust_curve`` (not linear) and ``thrust_reference_voltage_v`` (> 0) make the mixer's thrust fractions
+- ``thrust_curve`` (not linear) and ``thrust_voltage_v`` (> 0) make the mixer's thrust fractions
   into the commands that give them (F⁻¹(fraction / (V/V_ref)²)), as PX4's THR_MDL_FAC and ArduPilot's
   MOT_THST_EXPO / battery compensation do. With the shipped defaults (linear, no reference voltage) nothing
   is mapped: the contract's behaviour to the last bit.
@@ -36,7 +36,7 @@ class Actuation:
         self.fmax = float(airframe.max_thrust_per_motor_n)
         self.commanded = airframe.actuator_feedback == "commanded"
         self.curve = tuple(float(c) for c in airframe.thrust_curve)
-        self.reference_v = float(airframe.thrust_reference_voltage_v)
+        self.reference_v = float(airframe.thrust_voltage_v)
         self._map = not is_linear_curve(self.curve) or self.reference_v > 0.0
         self._motor = (MotorResponse(self.fmax, self.curve, [airframe.motor_time_constant_s])
                        if self.commanded else None)
@@ -79,7 +79,7 @@ def motor_report(actuation: Actuation, airframe: AirframeConfig, identifier=None
     if not actuation.commanded:
         return None
     out = {"actuator_feedback": "commanded", "thrust_curve": list(actuation.curve),
-           "thrust_reference_voltage_v": actuation.reference_v or None, "supply_scale": _num(actuation.supply),
+           "thrust_voltage_v": actuation.reference_v or None, "supply_scale": _num(actuation.supply),
            "lag": "given", "tau_up_s": float(airframe.motor_time_constant_s), "tau_down_s": None}
     if identifier is not None and hasattr(identifier, "tau_up_s"):
         out.update(lag=airframe.motor_lag, tau_up_s=_num(identifier.tau_up_s), tau_down_s=_num(identifier.tau_down_s),
