@@ -75,7 +75,21 @@ def fly(experiment: str, vehicle: str, seed: int, estimator: str, duration_s, se
                           "ref": signed_pct(row[f"ref_{k}"], tr),
                           "paper": signed_pct(flown, tr) if estimator == "paper" else math.nan,
                           "valid": bool(row[f"valid_{k}"]), "t2_s": _after_start(row[f"t2_ours_{k}"], k, row)}
+    out["keys"].update(lag_keys(row))
     return out
+
+
+def lag_keys(row: dict) -> dict:
+    """The commanded-output identifier's motor lag (sweeplab/tasks.py ``lag_columns``), signed error %: spin-up,
+    spin-down and their mean against the truth's mean (a single-lag model's best); none without that identifier."""
+    up, down = row.get("ours_tau_up_s", math.nan), row.get("ours_tau_down_s", math.nan)
+    if not math.isfinite(up):
+        return {}
+    tu, td = row["truth_tau_up_s"], row["truth_tau_down_s"]
+    errs = {"tau_up": signed_pct(up, tu), "tau_down": signed_pct(down, td),
+            "tau_mean": signed_pct(0.5 * (up + down), 0.5 * (tu + td))}
+    return {k: {"truth": {"tau_up": tu, "tau_down": td, "tau_mean": 0.5 * (tu + td)}[k], "ours": e, "ref": math.nan,
+                "paper": math.nan, "valid": bool(row["tau_valid"])} for k, e in errs.items()}
 
 
 def _after_start(t2: float, key: str, row: dict) -> float:

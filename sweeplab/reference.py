@@ -3,10 +3,11 @@
 Per flight step (called by the in-process flight after the service's own step) the collector takes
 what the laws take — the filtered η, η̇, z, v_z of the service's filters and the thrusts the vehicle
 reports as applied (with ``[airframe] actuator_feedback = "commanded"``: the thrusts the reported commands
-give through the service's motor model at its *given* lag, control/actuation.py — so the reference is then
-the rigid-body model alone on those thrusts, without the commanded-output identifier's aerodynamic columns
-and identified lag: what those add shows as ours beating it) — and builds the same filtered regressions the
-online identifiers use, then solves
+give through the service's motor model, control/actuation.py; the inertia fit replays that motor model at
+the spin-up and spin-down lags the commanded-output identifier identified, sweeplab/reference_lag.py; the mass
+and wind fits, whose flights hold the attitude level and say little of the lag, take the *given* lag) — and
+builds the same filtered regressions the online identifiers use (the rigid-body model alone: without the
+commanded-output identifier's aerodynamic columns, what those add shows as ours beating it), then solves
 each by batch least squares over the whole usable part of the flight (normal equations, accumulated
 per step: nothing but 3×3 sums is kept). The reference is what an offline fit of the same model to the
 same data gives; the sweep reports each law's error beside it (the ratio says how far the online law
@@ -38,6 +39,7 @@ from gcs_estimator.laws.filtered_regressor import FilteredRegressor
 from gcs_estimator.laws.inertia import tau_eta_from_motor_thrusts_fast
 from gcs_estimator.laws.mass import G_M_S2
 from gcs_estimator.link import telemetry as tm
+from sweeplab.reference_lag import LagReference
 from sweeplab.setup import FlightSetup
 
 MASS_SKIP_S = 2.0            # s skipped after a true mass change (H² transient at filter_hz 1.5: ~1 s)
@@ -60,9 +62,13 @@ def _solve(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
 class BatchReference:
     """``collector(proc, sample)`` per flight step; :meth:`solve` → {key: value} (NaN where none)."""
 
+    _lag: LagReference | None = None
+    proc = None
+
     def __init__(self, setup: FlightSetup) -> None:
         exp, af = setup.exp, setup.svc.airframe
         self._fmax = float(af.max_thrust_per_motor_n)
+        self._given_lag = float(af.motor_time_constant_s)
         self._act = Actuation(af)
         self._thrust = np.zeros(4)
         self._alloc = FastMixer(Airframe(af.arm_length_m, af.max_thrust_per_motor_n,
@@ -79,6 +85,9 @@ class BatchReference:
             self._start = exp.excitation.start_s if exp.excitation.kind != "none" else math.inf
             self._p_guess = np.asarray(exp.inertia.initial_guess_kg_m2, float)
             self._fit = np.array([k in exp.experiment.report for k in ("ixx", "iyy", "izz")])
+            if self._act.commanded:          # at the identifier's lags (reference_lag.py)
+                self._lag = LagReference(self._fmax, af.thrust_curve, self._alloc, ic.bandwidth_rad_s,
+                                         int(self._fit.sum()))
         else:
             self.kind = "wind"
             self._reg = FilteredRegressor(WIND_BANDWIDTH_RAD_S)
@@ -87,6 +96,7 @@ class BatchReference:
             self._start = self._takeoff_s
             self._p_prior = tuple(float(x) for x in exp.mrac.inertia_prior_kg_m2)
         self._row_idx = [i for i in range(3) if self._rows[i]]
+        self.lag_used = (math.nan, math.nan)        # (τ_u, τ_d) s the inertia fit's motor model ran at
         self._a, self._b, self._n3 = [0.0] * 6, [0.0] * 3, 0      # Σ yᵀy (upper half), Σ yᵀt
         # mass: H² filters as MassIdentifier; per-segment sums (φ², φ y)
         mi = exp.altitude.identifier
@@ -101,6 +111,7 @@ class BatchReference:
         self._mass_sums = [0.0, 0.0, 0]
 
     def __call__(self, proc, sample) -> None:
+        self.proc = proc                 # the service's processor, for what its identifiers hold at the end
         f = proc.filters
         eta, eta_dot = f.eta_rad, f.eta_dot_rad_s
         dt = float(sample[tm.DT_S])
@@ -117,10 +128,15 @@ class BatchReference:
         tau_eta = tau_eta_from_motor_thrusts_fast(eta, thrust, self._alloc)
         reg = self._reg
         reg.update(eta, eta_dot, tau_eta, dt)
+        lag = self._lag
+        if lag is not None:
+            lag.record(sample[tm.MOTOR_FRAC], self._act.supply, float(eta[1]), float(eta[2]), dt)
         if not (airborne and tau >= self._start and reg.age_s >= self._warmup):
             return
         yl, tl = reg.y_f_list, reg.tau_f_list       # Y_f row-major (9 floats), τ_f (3): plain floats
         a, b = self._a, self._b
+        if lag is not None:
+            self._lag_rows(yl)
         if self.kind == "inertia":
             pairs = [(yl[3 * i:3 * i + 3], tl[i]) for i in self._row_idx]
         else:        # W_η,k = Y_f p̂ − τ_f = W_ηᵀ(η) τ_b on the free rows
@@ -133,6 +149,14 @@ class BatchReference:
             a[3] += y1 * y1; a[4] += y1 * y2; a[5] += y2 * y2      # noqa: E702
             b[0] += y0 * t; b[1] += y1 * t; b[2] += y2 * t         # noqa: E702
         self._n3 += 1
+
+    def _lag_rows(self, yl: list) -> None:
+        """The used rows into the lag reference: the fitted inertias' Y_f entries, the held ones' part."""
+        fit, guess = self._fit, self._p_guess
+        for i in self._row_idx:
+            y = yl[3 * i:3 * i + 3]
+            self._lag.add_row([y[j] for j in range(3) if fit[j]], i,
+                              sum(y[j] * guess[j] for j in range(3) if not fit[j]))
 
     def _mass_step(self, t_s: float, v: float, eta, thrust, dt: float, airborne: bool) -> None:
         """MassIdentifier's filters (laws/mass.py), then the segment's LS sums."""
@@ -160,6 +184,14 @@ class BatchReference:
             s[1] += phi * y
             s[2] += 1
 
+    def _identified_lag(self) -> tuple[float, float]:
+        """(τ_u, τ_d) s of the commanded-output inertia identifier at the end of the flight; the given lag both
+        ways when it has none (``[airframe] motor_lag = "given"``)."""
+        ident = getattr(getattr(getattr(self.proc, "flight", None), "inertia", None), "identifier", None)
+        if hasattr(ident, "tau_up_s"):
+            return float(ident.tau_up_s), float(ident.tau_down_s)
+        return (self._given_lag,) * 2
+
     def _normal(self) -> tuple[np.ndarray, np.ndarray]:
         a = self._a
         return (np.array([[a[0], a[1], a[2]], [a[1], a[3], a[4]], [a[2], a[4], a[5]]]), np.array(self._b))
@@ -170,7 +202,12 @@ class BatchReference:
         if s[2] > 0 and s[0] > 0.0:
             out["mass"] = s[1] / s[0]
         if self.kind == "inertia":
-            if self._n3:
+            if self._lag is not None:
+                p = np.full(3, math.nan)
+                self.lag_used = self._identified_lag()
+                p[self._fit] = self._lag.solve(*self.lag_used)
+                out.update(ixx=p[0], iyy=p[1], izz=p[2])
+            elif self._n3:
                 p = self._solve_masked()
                 out.update(ixx=p[0], iyy=p[1], izz=p[2])
         elif self._n3:

@@ -51,9 +51,24 @@ def fly_run(run: dict, max_wall_s: float = math.inf, service_config: str | None 
     row["gyro_noise_rad_s"] = float(setup.vehicle.sensors.gyro_noise_rad_s)
     row.update(flight_metrics(setup.exp.experiment.report, setup.params["estimator"], setup.truth, res.estimates,
                               res.history, ref.solve(), res.sim_time_s))
+    row.update(lag_columns(setup, ref))
     row.update(status="ok", reason="", attempts=1, sim_time_s=res.sim_time_s, flight_wall_s=res.wall_time_s,
                wall_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0, rtf=res.real_time_factor, worker=f"{os.uname().nodename}:{os.getpid()}")
     return row
+
+
+def lag_columns(setup, ref: BatchReference) -> dict:
+    """The motor lag, spin-up and spin-down (s): the vehicle's truth ([actuators] when enabled, else its one
+    motor_time_constant_s both ways) and the commanded-output inertia identifier's (NaN without one; ``tau_valid``:
+    not at an end of its grid) — the batch reference's inertia fit runs at the latter (reference_lag.py)."""
+    act, nan = setup.vehicle.actuators, math.nan
+    up, down = ((act.spin_up_time_constant_s, act.spin_down_time_constant_s) if act.enabled
+                else (setup.vehicle.vehicle.motor_time_constant_s,) * 2)
+    inertia = getattr(getattr(ref.proc, "flight", None), "inertia", None)
+    ident = getattr(inertia, "identifier", None)
+    ours = (ident.tau_up_s, ident.tau_down_s, not ident.tau_at_bound) if hasattr(ident, "tau_up_s") else (nan, nan, False)
+    return {"truth_tau_up_s": float(up), "truth_tau_down_s": float(down), "ours_tau_up_s": float(ours[0]),
+            "ours_tau_down_s": float(ours[1]), "tau_valid": bool(ours[2])}
 
 
 def _fly_listen(run: dict, setup, max_wall_s: float, t0: float, c0: float) -> dict:

@@ -51,7 +51,8 @@ class AirframeConfig:
         default=(0.0, 1.0, 0.0), ge=-10, le=10)
     motor_lag: str = choice(
         'with commanded feedback: "identified" (the inertia identifier fits the motor time constant, '
-        'separable least squares; the mass identifier uses motor_time_constant_s) | "given" '
+        'separable least squares, spin-up and spin-down; the mass identifier\'s motor model takes them once '
+        'identified, before that and without an inertia identifier motor_time_constant_s) | "given" '
         '(motor_time_constant_s everywhere)', ("identified", "given"), default="identified")
     thrust_voltage_v: float = number(
         "V", "battery voltage at which max_thrust_per_motor_n holds (the name of an airframe file's [motor] key): the thrust is scaled by (V/V_ref)² with V "

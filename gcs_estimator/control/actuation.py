@@ -8,7 +8,9 @@ The service's ``[airframe]`` decides (docs/service.md):
   (laws/motor_response.py): x through the first-order motor lag (``motor_time_constant_s``), the thrust
   curve and the battery's (V/V_ref)². The mass identifier takes that thrust; the inertia identifier takes the
   *drive* — the commands, the supply scale and the velocity — and applies the motor model itself, with its time constant
-  identified (laws/inertia_commanded.py).
+  identified (laws/inertia_commanded.py). Once it has identified the spin-up and spin-down lags
+  (``lag_resolved``), the mass identifier's motor model runs at them (:meth:`Actuation.set_lag`); until then, and
+  in an experiment without that identifier, at ``motor_time_constant_s`` both ways.
 - ``thrust_curve`` (not linear) and ``thrust_voltage_v`` (> 0) make the mixer's thrust fractions
   into the commands that give them (F⁻¹(fraction / (V/V_ref)²)), as PX4's THR_MDL_FAC and ArduPilot's
   MOT_THST_EXPO / battery compensation do. With the shipped defaults (linear, no reference voltage) nothing
@@ -58,6 +60,18 @@ class Actuation:
         if gap:
             self._motor.reset()
         out[:] = self._motor.update(motor_frac, dt_s, s)[0]
+
+    def set_lag(self, tau_up_s: float, tau_down_s: float) -> None:
+        """The modelled thrusts' lag (s) from now on, up and down (commanded feedback; a no-op otherwise)."""
+        m = self._motor
+        if m is not None and (m.time_constants_s[0] != tau_up_s or m.down_time_constants_s[0] != tau_down_s):
+            m.set_time_constants([tau_up_s], [tau_down_s])
+
+    @property
+    def lag_s(self) -> tuple[float, float]:
+        """(spin-up, spin-down) s of the modelled thrusts (NaN with applied feedback)."""
+        m = self._motor
+        return (float(m.time_constants_s[0]), float(m.down_time_constants_s[0])) if m else (math.nan, math.nan)
 
     def commands(self, fractions: np.ndarray) -> None:
         """The mixer's thrust fractions → the commands that give them, in place (a no-op for the contract's

@@ -293,6 +293,9 @@ class Flight:
                            inertia_law.tau_eta_from_motor_thrusts_fast(eta, thrust, self._mixer.allocation_rows))
             tau_eta = self.inertia.update(eta, eta_dot, (self._eta_d, self._eta_dot_d, self._eta_ddot_d),
                                           tau_applied, dt_s, adapt=adapt)
+            ident = self.inertia.identifier
+            if self.actuation.commanded and getattr(ident, "lag_resolved", False):
+                self.actuation.set_lag(ident.tau_up_s, ident.tau_down_s)     # the mass identifier's motor model
         else:
             adapt = may_adapt
             w_prev = self.mrac.w_hat_eta_n_m

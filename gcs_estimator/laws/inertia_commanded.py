@@ -303,6 +303,12 @@ class CommandedInertiaIdentifier:
         """Bool per inertia (Ixx, Iyy, Izz) at the last solve (module docstring)."""
         return self._valid.copy()
 
+    @property
+    def lag_resolved(self) -> bool:
+        """The lag is identified (searched, not at an end of its grid) from enough rows of the reporting fit:
+        what the mass identifier's motor model may take (control/actuation.py)."""
+        return self._search is not None and self.fit.samples >= MIN_ROWS and not self.tau_at_bound
+
     def relative_std(self) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore"):
             r = self._std[:3] / np.abs(self.p_hat)

@@ -64,6 +64,17 @@ class MotorResponse:
 
     def __init__(self, max_thrust_n: float, curve, time_constants_s, n_motors: int = 4,
                  down_time_constants_s=None) -> None:
+        if not (math.isfinite(max_thrust_n) and max_thrust_n > 0.0):
+            raise ValueError(f"MotorResponse: max thrust {max_thrust_n!r} N must be > 0")
+        self.max_thrust_n = float(max_thrust_n)
+        self.curve = tuple(float(c) for c in curve)
+        self.n_motors = int(n_motors)
+        self.reset()
+        self.set_time_constants(time_constants_s, down_time_constants_s)
+
+    def set_time_constants(self, time_constants_s, down_time_constants_s=None) -> None:
+        """New lags (as the constructor takes them), the lag states kept: the thrust goes on from where the
+        rotors are (the mass identifier's model once the inertia identifier has identified the lag)."""
         up = np.atleast_1d(np.asarray(time_constants_s, dtype=float))
         down = up if down_time_constants_s is None else np.atleast_1d(np.asarray(down_time_constants_s, float))
         for taus in (up, down):
@@ -71,15 +82,13 @@ class MotorResponse:
                 raise ValueError(f"MotorResponse: time constants {taus.tolist()} must be finite and >= 0")
         if down.shape != up.shape:
             raise ValueError(f"MotorResponse: {down.size} spin-down time constants for {up.size} spin-up ones")
-        if not (math.isfinite(max_thrust_n) and max_thrust_n > 0.0):
-            raise ValueError(f"MotorResponse: max thrust {max_thrust_n!r} N must be > 0")
-        self.max_thrust_n = float(max_thrust_n)
-        self.curve = tuple(float(c) for c in curve)
+        if self.x is not None and self.x.shape[0] != up.size:
+            raise ValueError(f"MotorResponse: {up.size} time constants for {self.x.shape[0]} lag states")
         self.time_constants_s = up
         self.down_time_constants_s = down
         self._symmetric = bool(np.array_equal(up, down))
-        self.n_motors = int(n_motors)
-        self.reset()
+        self._dt_key = None
+        self._inv = None
 
     def reset(self) -> None:
         """Forget the lag states: the next sample starts settled at its command."""
