@@ -6,7 +6,7 @@ the *commanded* outputs (`[actuators] output_status = "commanded"`).
 What the service is told comes from the vehicle file as `gcs-estimator experiment --vehicle-config` tells it
 (gcs_estimator/config/vehicle_file.py): the geometry, the thrust curve, `actuator_feedback = "commanded"`,
 the full-pack voltage; never the mass, the inertia or the motor lag's spin-down (it is told 12.5 ms and
-identifies both). The free_inertia experiment, shortened (excitation from 6 s, 20 s of it: ~30 s of wall
+identifies both; the mass identifier's motor model then takes the identified lags). The free_inertia experiment, shortened (excitation from 6 s, 20 s of it: ~30 s of wall
 time here), must reach issue 10's active-mode floors: Ixx, Iyy within 1 %, Izz within 2 %, all valid; and
 its telemetry log, replayed, gives the same estimates (SYS_STATUS's voltage goes through the same assembler).
 """
@@ -37,6 +37,7 @@ def test_free_inertia_on_the_px4_450_with_commanded_outputs_reaches_the_floors(t
     motor = est["motor_response"]
     assert motor["actuator_feedback"] == "commanded"
     assert motor["tau_up_s"] == pytest.approx(0.0125, rel=0.15) and motor["tau_down_s"] == pytest.approx(0.025, rel=0.15)
+    assert motor["mass_model_lag_s"] == [motor["tau_up_s"], motor["tau_down_s"]]   # the mass identifier's thrusts
     rep = tmp_path / "replay"
     assert cli_main(["replay", str(out / "telemetry.tlog"), "--experiment", str(out / "experiment.toml"),
                      "--out", str(rep), "--quiet"]) == 0

@@ -115,6 +115,20 @@ def test_a_given_lag_is_used_as_is_and_a_wrong_one_biases():
     assert np.abs(wrong.p_hat / I_TRUE - 1.0).max() > 0.005
 
 
+def test_the_fit_on_the_found_lag_learns_from_every_row_since_the_start():
+    """GIVEN the identified lag (the search finds it after some seconds; a fit on it alone starts then)
+    WHEN the flight ends THEN that fit holds as many rows as the search — the samples before it started,
+    replayed from the identifier's input log (laws/commanded_columns.py) — and its θ is what a fit on that
+    lag fed live from the first sample gives (``motor_lag = "given"`` at the same lag), to round-off."""
+    found = run(identifier(), 20.0)
+    assert found.retargets >= 1 and found.fit is not found._search
+    assert found.fit.samples == found._search.samples
+    live = run(identifier(fit_lag=False, up=found.fit.grid.tau_up_s[0], down=found.fit.grid.tau_down_s[0]), 20.0)
+    assert live.fit.samples == found.fit.samples
+    nominal = found.config.residual_std_n_m
+    np.testing.assert_allclose(found.fit.solve(nominal).theta, live.fit.solve(nominal).theta, rtol=1e-9, atol=1e-12)
+
+
 def test_pitch_only_rows_leave_the_unexcited_inertias_invalid():
     """GIVEN only the θ row fitted and a pitch-only excitation THEN Iyy is within 0.5 % and valid; Ixx and
     Izz, which the motion does not determine (wherever the fit leaves them), are flagged invalid."""

@@ -126,3 +126,22 @@ def test_actuation_with_commanded_feedback_models_the_thrust_and_linearizes():
     cmd = phi.copy()
     act.commands(cmd)
     assert s * (0.35 * cmd + 0.65 * cmd * cmd) == pytest.approx(phi, rel=1e-12)
+
+
+def test_new_time_constants_keep_the_lag_state():
+    """GIVEN a motor model running at 10 ms up / 20 ms down WHEN its lags are set to 30 / 50 ms (the mass
+    identifier's model once the inertia identifier has identified them: control/actuation.py ``set_lag``)
+    THEN the rotor speed goes on from where it was, at the new lags: the next thrust is the exact first-order
+    step from the kept state (slower up after the change), and a bad lag is refused in one line."""
+    m = MotorResponse(7.0, (0.0, 0.35, 0.65), [0.010], down_time_constants_s=[0.020])
+    for x in (0.4, 0.6, 0.5, 0.7):
+        m.update(np.full(4, x), 0.004)
+    before = m.x.copy()
+    m.set_time_constants([0.030], [0.050])
+    u = np.array([0.9, 0.9, 0.1, 0.1])
+    out = m.update(u, 0.004)
+    target = np.sqrt(0.35 * u + 0.65 * u * u)
+    a = np.where(target > before, math.exp(-0.004 / 0.030), math.exp(-0.004 / 0.050))
+    np.testing.assert_allclose(out, 7.0 * (a * before + (1 - a) * target) ** 2, rtol=1e-12)
+    with pytest.raises(ValueError, match="finite and >= 0"):
+        m.set_time_constants([-0.01])

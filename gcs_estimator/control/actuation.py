@@ -88,13 +88,15 @@ def _num(x) -> float | None:
 def motor_report(actuation: Actuation, airframe: AirframeConfig, identifier=None) -> dict | None:
     """estimates.json ``motor_response`` with commanded feedback (None with applied): the motor model used and
     what the inertia identifier (laws/inertia_commanded.py, when the experiment has one) identified of it —
+    ``mass_model_lag_s``: the (spin-up, spin-down) lag the mass identifier's thrusts were modelled with last;
     the lag up / down (with std; ``lag`` says "identified" or "given"), the rate damping and the constant body
     torque (FRD)."""
     if not actuation.commanded:
         return None
     out = {"actuator_feedback": "commanded", "thrust_curve": list(actuation.curve),
            "thrust_voltage_v": actuation.reference_v or None, "supply_scale": _num(actuation.supply),
-           "lag": "given", "tau_up_s": float(airframe.motor_time_constant_s), "tau_down_s": None}
+           "lag": "given", "tau_up_s": float(airframe.motor_time_constant_s), "tau_down_s": None,
+           "mass_model_lag_s": list(actuation.lag_s)}
     if identifier is not None and hasattr(identifier, "tau_up_s"):
         out.update(lag=airframe.motor_lag, tau_up_s=_num(identifier.tau_up_s), tau_down_s=_num(identifier.tau_down_s),
                    tau_up_std_s=_num(identifier.tau_up_std_s), tau_down_std_s=_num(identifier.tau_down_std_s),

@@ -36,8 +36,10 @@ the profile cost off it and refines its minimum (SEARCH_EVERY_S once another fit
 ratios 0.5–3) for the whole flight: it finds the lag. Its inertia carries the interpolation error of the
 coarse cells (up to ~1 % where a torque is large and lag-sensitive: the yaw of a small racer), so once it has
 resolved the lag (RECENTRE_MIN_ROWS rows, τ_u's std below RECENTRE_REL_STD of it) a second fit starts with
-the found lag as its only candidate — no interpolation — and reports from SWITCH_ROWS rows on, once its
-block sandwich is finite (more 0.5 s blocks than parameters); it is started
+the found lag as its only candidate — no interpolation — fed at once every sample since the filters started
+(laws/commanded_columns.py keeps the inputs: the same rows as the search, not only those after the lag was
+found), and reports from SWITCH_ROWS rows on, once its block sandwich is finite (more 0.5 s blocks than
+parameters); it is started
 again (at most MAX_RETARGETS times) when the search's lag moves more than RETARGET_REL from the one it uses.
 The reported std is the larger of the two fits' (the search's includes the lag's uncertainty). With
 ``[airframe] motor_lag = "given"`` there is one fit, on the given lag.
@@ -63,14 +65,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs_estimator.estimation.frames import rotation_ned_from_frd
-from gcs_estimator.laws.filtered_regressor import FilteredRegressor
+from gcs_estimator.laws.commanded_columns import Columns, InputLog
 from gcs_estimator.laws.inertia import RESTART_WARMUP_TAU, IdentifierConfig
 from gcs_estimator.laws.lag_fit import FitResult, LagFit
 from gcs_estimator.laws.lag_profile import LagGrid, lag_std
 from gcs_estimator.laws.motor_response import MotorResponse
 from gcs_estimator.laws.projection import ParameterBox, project_point
-from gcs_estimator.model import W_eta
 
 __all__ = ["MotorModel", "CommandedInertiaIdentifier", "N_THETA"]
 
@@ -146,7 +146,8 @@ class CommandedInertiaIdentifier:
         self.learned_s = 0.0
         self.samples = 0
         self._since_solve_s = self._since_search_s = 0.0
-        self._reg = FilteredRegressor(config.bandwidth_rad_s)
+        self._cols = Columns(config.bandwidth_rad_s)
+        self._log = InputLog() if motor.fit_time_constant else None   # for a fit started late (retarget)
         self.y_f = np.zeros((3, 3))
         self._warmup_s = config.warmup_s
         self._reset_filters()
@@ -159,10 +160,11 @@ class CommandedInertiaIdentifier:
 
     # --- streaming ------------------------------------------------------------------------------
     def _reset_filters(self) -> None:
-        self._reg.reset()
+        self._cols.reset()
         for f in self._fits():
             f.reset()
-        self._ef = self._e_prev = None
+        if self._log is not None:
+            self._log.clear()          # a fit started later learns from this start on
 
     def restart(self) -> None:
         """After a gap in the samples (laws/inertia.py ``LagAwareIdentifier.restart``): the filters and the
@@ -176,19 +178,11 @@ class CommandedInertiaIdentifier:
         if not (math.isfinite(dt_s) and dt_s > 0.0):
             raise ValueError(f"dt_s = {dt_s!r} must be finite and > 0")
         commands, supply, vel_ned = drive
-        w = W_eta(eta)
-        y_f = self._reg.update(eta, eta_dot, (0.0, 0.0, 0.0), dt_s)[0]
-        omega = w @ np.asarray(eta_dot, dtype=float)
-        ext = self._extra_columns(omega, w, rotation_ned_from_frd(eta).T @ np.asarray(vel_ned, dtype=float))
-        alpha = math.exp(-self.config.bandwidth_rad_s * dt_s)
-        if self._ef is None:          # start as if the past were constant (as FilteredRegressor)
-            self._ef = ext.copy()
-        else:
-            self._ef = alpha * self._ef + 0.5 * (1.0 - alpha) * (ext + self._e_prev)
-        self._e_prev = ext
-        self.y_f = y_f
-        learn = learn and self._reg.age_s >= self._warmup_s
-        x = np.concatenate([y_f, self._ef], axis=1)
+        x, w, omega, alpha = self._cols.step(eta, eta_dot, vel_ned, dt_s)
+        self.y_f = x[:, :3]
+        learn = learn and self._cols.age_s >= self._warmup_s
+        if self._log is not None:
+            self._log.append(eta, eta_dot, commands, supply, vel_ned, dt_s, learn)
         for f in self._fits():
             f.feed(x, w, (commands, supply), omega, dt_s, alpha, learn, self.config.forgetting_time_s)
         if learn:
@@ -201,17 +195,6 @@ class CommandedInertiaIdentifier:
                 self.solve()
         return self.p_hat.copy()
 
-    @staticmethod
-    def _extra_columns(omega: np.ndarray, w: np.ndarray, v_b: np.ndarray) -> np.ndarray:
-        """(3, N_SHARED), unfiltered: W_ηᵀ ∂a/∂(d, b, c) in body axes (module docstring); the thrust columns (g,
-        e) are each lag fit's (laws/lag_fit.py)."""
-        o0, o1, o2 = omega.tolist()
-        vx, vy, vz = v_b.tolist()
-        body = np.array([[o0, 0.0, 0.0, 1.0, 0.0, 0.0, vx, vy, vz, 0.0, 0.0, 0.0],
-                         [0.0, o1, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, vx, vy, vz],
-                         [0.0, 0.0, o2, 0.0, 0.0, 1.0] + [0.0] * 6])
-        return w.T @ body
-
     @property
     def regressor(self) -> "CommandedInertiaIdentifier":
         """Itself: ``y_f`` (Y_f of this sample) and ``tau_f``, as laws/inertia.py's controller reads them."""
@@ -221,9 +204,9 @@ class CommandedInertiaIdentifier:
     def tau_f(self) -> np.ndarray:
         """H(τ_η) at the fitted lag less the fitted aerodynamic terms: the inertial part, Y_f p ≈ this (the
         composite gradient term's target, laws/inertia.py ``GradientInertiaLaw``)."""
-        if self._ef is None:
+        if self._cols.ef is None:
             return np.zeros(3)
-        return self.fit.right_side(self._kw, self.theta[3 + N_SHARED:]) - self._ef @ self.theta[3:3 + N_SHARED]
+        return self.fit.right_side(self._kw, self.theta[3 + N_SHARED:]) - self._cols.ef @ self.theta[3:3 + N_SHARED]
 
     # --- the fits -------------------------------------------------------------------------------
     def _fits(self) -> list[LagFit]:
@@ -264,8 +247,11 @@ class CommandedInertiaIdentifier:
             if max(du, dd) <= RETARGET_REL:
                 return
         self.retargets += 1
-        self._pending = self._new_fit(LagGrid.given(c.tau_up_s, c.tau_down_s),
-                                      RESTART_WARMUP_TAU / self.config.bandwidth_rad_s)
+        self._pending = self._new_fit(LagGrid.given(c.tau_up_s, c.tau_down_s), 0.0)
+        # it learns from every sample since the filters started, as the search did (laws/commanded_columns.py)
+        self._log.replay(self._pending, self.config.bandwidth_rad_s, self.config.forgetting_time_s)
+        if self.retargets >= MAX_RETARGETS:
+            self._log = None
 
     def _lag_from(self, res: FitResult) -> None:
         choice, cov = res.choice, res.cov
