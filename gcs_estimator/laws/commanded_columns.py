@@ -9,7 +9,8 @@ moments; the trapezoid over each interval, started as if the past were constant)
 scale, velocity, dt, and whether the sample was learnt from): 17 floats a sample (~1 MB a minute at 250 Hz), in
 chunks. The fit on the lag the search found (laws/inertia_commanded.py) starts once that lag is resolved, often
 well into the excitation; replayed through a fresh :class:`Columns` from this log it learns from the same rows
-as the search — on a single-sine run (roll_inertia: the hold loop's early transient is what separates the
+as the search (:class:`Replay`: a few logged samples a step, so that catching up never stalls the loop) — on a
+single-sine run (roll_inertia: the hold loop's early transient is what separates the
 inertia from the damping and velocity moments) a fit on the last 70 % of the rows alone was off by −1.7 % in Ixx
 where the whole run gives +0.2 %.
 
@@ -25,7 +26,7 @@ from gcs_estimator.estimation.frames import rotation_ned_from_frd
 from gcs_estimator.laws.filtered_regressor import FilteredRegressor
 from gcs_estimator.model import W_eta
 
-__all__ = ["Columns", "InputLog", "extra_columns"]
+__all__ = ["Columns", "InputLog", "Replay", "extra_columns"]
 
 CHUNK_ROWS = 4096
 LOG_WIDTH = 17               # η (3), η̇ (3), commands (4), supply, v_ned (3), dt, learn, spare
@@ -94,12 +95,30 @@ class InputLog:
         r[10], r[11], r[12] = supply, dt_s, 1.0 if learn else 0.0
         self._n += 1
 
-    def replay(self, fit, bandwidth_rad_s: float, forget_s: float) -> None:
-        """Feed every logged sample to ``fit`` (a laws/lag_fit.py ``LagFit``) through fresh :class:`Columns`."""
-        cols = Columns(bandwidth_rad_s)
-        for i, chunk in enumerate(self._chunks):
-            rows = chunk[:self._n] if i == len(self._chunks) - 1 else chunk
-            for r in rows:
-                dt = float(r[11])
-                x, w, omega, alpha = cols.step(r[0:3], r[3:6], r[13:16], dt)
-                fit.feed(x, w, (r[6:10], float(r[10])), omega, dt, alpha, bool(r[12]), forget_s)
+    def row(self, i: int) -> np.ndarray:
+        return self._chunks[i // CHUNK_ROWS][i % CHUNK_ROWS]
+
+    def replay(self, fit, bandwidth_rad_s: float, forget_s: float) -> "Replay":
+        """A cursor feeding the logged samples, oldest first, to ``fit`` (a laws/lag_fit.py ``LagFit``) through
+        fresh :class:`Columns` (:meth:`Replay.advance`)."""
+        return Replay(self, fit, Columns(bandwidth_rad_s), forget_s)
+
+
+class Replay:
+    """Feeds a log's samples to a fit a few at a time, so that catching up never stalls the loop: a fit started
+    after N samples is fed N + (samples logged meanwhile) of them over the next steps (module docstring)."""
+
+    def __init__(self, log: InputLog, fit, cols: Columns, forget_s: float) -> None:
+        self.log, self.fit, self.cols, self.forget_s = log, fit, cols, forget_s
+        self.next = 0
+
+    def advance(self, max_samples: int) -> bool:
+        """Feed up to ``max_samples`` more; True once every logged sample has been fed."""
+        stop = min(len(self.log), self.next + max_samples)
+        for i in range(self.next, stop):
+            r = self.log.row(i)
+            dt = float(r[11])
+            x, w, omega, alpha = self.cols.step(r[0:3], r[3:6], r[13:16], dt)
+            self.fit.feed(x, w, (r[6:10], float(r[10])), omega, dt, alpha, bool(r[12]), self.forget_s)
+        self.next = stop
+        return stop == len(self.log)

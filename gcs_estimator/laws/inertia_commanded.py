@@ -36,9 +36,9 @@ the profile cost off it and refines its minimum (SEARCH_EVERY_S once another fit
 ratios 0.5–3) for the whole flight: it finds the lag. Its inertia carries the interpolation error of the
 coarse cells (up to ~1 % where a torque is large and lag-sensitive: the yaw of a small racer), so once it has
 resolved the lag (RECENTRE_MIN_ROWS rows, τ_u's std below RECENTRE_REL_STD of it) a second fit starts with
-the found lag as its only candidate — no interpolation — fed at once every sample since the filters started
-(laws/commanded_columns.py keeps the inputs: the same rows as the search, not only those after the lag was
-found), and reports from SWITCH_ROWS rows on, once its block sandwich is finite (more 0.5 s blocks than
+the found lag as its only candidate — no interpolation — fed every sample since the filters started
+(laws/commanded_columns.py keeps the inputs; CATCH_UP_PER_SAMPLE of them a step until it has caught up: the
+same rows as the search, not only those after the lag was found), and reports from SWITCH_ROWS rows on, once its block sandwich is finite (more 0.5 s blocks than
 parameters); it is started
 again (at most MAX_RETARGETS times) when the search's lag moves more than RETARGET_REL from the one it uses.
 The reported std is the larger of the two fits' (the search's includes the lag's uncertainty). With
@@ -84,6 +84,7 @@ RECENTRE_REL_STD = 0.1       # ... and τ_u's std below this fraction of it
 RETARGET_REL = 0.05          # the search's lag moved this much (τ_u or τ_d, relative): start that fit again
 SWITCH_ROWS = 750            # rows of that fit before it reports
 MAX_RETARGETS = 4
+CATCH_UP_PER_SAMPLE = 16     # logged samples fed to a fit that is catching up, per live sample (~2 ms)
 DAMPING_PRIOR_PER_S = 10.0   # 1/s: prior std of d_j = this × p̂₀_j (a damping time constant I/D of 0.1 s)
 TORQUE_PRIOR_N_M = 1.0       # N m, prior std of each constant torque
 COUPLING_PRIOR = 1.0         # prior std of g (kg m²/s) and c (N m s/m)
@@ -138,6 +139,7 @@ class CommandedInertiaIdentifier:
         self._search = self._new_fit(LagGrid.identified(), 0.0) if motor.fit_time_constant else None
         self.fit = self._search or self._new_fit(LagGrid.given(up, down), 0.0)
         self._pending: LagFit | None = None
+        self._catch_up = None        # the log's replay into the pending fit, until it has caught up
         self._kw = np.zeros(self.fit.grid.size)
         self._kw[self.fit.grid.nearest(up, down)] = 1.0
         self._search_std = np.full(3, math.inf)
@@ -165,6 +167,7 @@ class CommandedInertiaIdentifier:
             f.reset()
         if self._log is not None:
             self._log.clear()          # a fit started later learns from this start on
+        self._catch_up = None          # a fit catching up goes on from the next sample, live
 
     def restart(self) -> None:
         """After a gap in the samples (laws/inertia.py ``LagAwareIdentifier.restart``): the filters and the
@@ -184,7 +187,12 @@ class CommandedInertiaIdentifier:
         if self._log is not None:
             self._log.append(eta, eta_dot, commands, supply, vel_ned, dt_s, learn)
         for f in self._fits():
-            f.feed(x, w, (commands, supply), omega, dt_s, alpha, learn, self.config.forgetting_time_s)
+            if self._catch_up is None or f is not self._pending:
+                f.feed(x, w, (commands, supply), omega, dt_s, alpha, learn, self.config.forgetting_time_s)
+        if self._catch_up is not None and self._catch_up.advance(CATCH_UP_PER_SAMPLE):
+            self._catch_up = None      # fed live from the next sample on
+            if self.retargets >= MAX_RETARGETS:
+                self._log = None
         if learn:
             self.samples += 1
             self.learned_s += dt_s
@@ -223,7 +231,7 @@ class CommandedInertiaIdentifier:
             self._lag_from(search)
             self._search_std = np.sqrt(np.clip(np.diag(search.cov)[:3], 0.0, math.inf))
             self._maybe_retarget(search)
-        if self._pending is not None and self._pending.samples >= SWITCH_ROWS:
+        if self._pending is not None and self._catch_up is None and self._pending.samples >= SWITCH_ROWS:
             res = self._pending.solve(nominal)     # it reports once it has a finite uncertainty (enough blocks)
             if res is not None and np.all(np.isfinite(np.diag(res.cov)[:3])):
                 self.fit, self._pending = self._pending, None
@@ -249,9 +257,7 @@ class CommandedInertiaIdentifier:
         self.retargets += 1
         self._pending = self._new_fit(LagGrid.given(c.tau_up_s, c.tau_down_s), 0.0)
         # it learns from every sample since the filters started, as the search did (laws/commanded_columns.py)
-        self._log.replay(self._pending, self.config.bandwidth_rad_s, self.config.forgetting_time_s)
-        if self.retargets >= MAX_RETARGETS:
-            self._log = None
+        self._catch_up = self._log.replay(self._pending, self.config.bandwidth_rad_s, self.config.forgetting_time_s)
 
     def _lag_from(self, res: FitResult) -> None:
         choice, cov = res.choice, res.cov
