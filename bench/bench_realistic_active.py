@@ -138,7 +138,7 @@ def summary(results: list[dict]) -> list[dict]:
                 "ref_median": _median([r["keys"][k]["ref"] for r in ours_runs]),
                 "t2_median": _median([r["keys"][k].get("t2_s", math.nan) for r in ours_runs]),
                 "t2_never": sum(1 for r in ours_runs if "t2_s" in r["keys"][k] and not math.isfinite(r["keys"][k]["t2_s"])),
-                "paper_median": _median([r["keys"][k]["paper"] for r in paper_runs]),
+                "paper_median": _median([r["keys"][k]["paper"] for r in paper_runs if k in r["keys"]]),
                 "valid": sum(r["keys"][k]["valid"] for r in ours_runs), "n": len(ours_runs)})
     return rows
 
