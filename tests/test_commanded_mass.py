@@ -6,7 +6,8 @@ outputs; the service is told what `gcs-estimator experiment --vehicle-config` te
 `actuator_feedback = "commanded"`, the full-pack voltage, never the mass). The free_mass experiment, cut to
 45 s (the altitude sine from 20 s; the payload step at 200 s is not reached), must give the mass within 1 %,
 flagged valid, and the batch reference on the same telemetry too. Before the commanded outputs were modelled
-(the command taken as the thrust fraction) the same flights gave +40.6 % (px4_450) and +99.1 % (ardupilot_250).
+(the command taken as the thrust fraction) the full 300 s flights gave +40.6 % (px4_450) and +99.1 %
+(ardupilot_250): bench/README.md, "Active experiments on the realistic vehicles".
 """
 from __future__ import annotations
 
