@@ -161,7 +161,7 @@ def format_table(rows: list[dict], markdown: bool) -> str:
               "—" if not math.isfinite(r["ours_max_abs"]) else f"{r['ours_max_abs']:.2f}", _t2(r),
               _f(r["ref_median"]), _f(r["paper_median"]), f"{r['valid']}/{r['n']}"] for r in rows]
     if markdown:
-        lines.append("| " + " | ".join(head) + " |")
+        lines.append("| " + " | ".join(h.replace("|", "\\|") for h in head) + " |")
         lines.append("|" + "---|" * len(head))
         lines += ["| " + " | ".join(c) + " |" for c in cells]
     else:
