@@ -75,7 +75,21 @@ def fly(experiment: str, vehicle: str, seed: int, estimator: str, duration_s, se
                           "ref": signed_pct(row[f"ref_{k}"], tr),
                           "paper": signed_pct(flown, tr) if estimator == "paper" else math.nan,
                           "valid": bool(row[f"valid_{k}"]), "t2_s": _after_start(row[f"t2_ours_{k}"], k, row)}
+    out["keys"].update(lag_keys(row))
     return out
+
+
+def lag_keys(row: dict) -> dict:
+    """The commanded-output identifier's motor lag (sweeplab/tasks.py ``lag_columns``), signed error %: spin-up,
+    spin-down and their mean against the truth's mean (a single-lag model's best); none without that identifier."""
+    up, down = row.get("ours_tau_up_s", math.nan), row.get("ours_tau_down_s", math.nan)
+    if not math.isfinite(up):
+        return {}
+    tu, td = row["truth_tau_up_s"], row["truth_tau_down_s"]
+    errs = {"tau_up": signed_pct(up, tu), "tau_down": signed_pct(down, td),
+            "tau_mean": signed_pct(0.5 * (up + down), 0.5 * (tu + td))}
+    return {k: {"truth": {"tau_up": tu, "tau_down": td, "tau_mean": 0.5 * (tu + td)}[k], "ours": e, "ref": math.nan,
+                "paper": math.nan, "valid": bool(row["tau_valid"])} for k, e in errs.items()}
 
 
 def _after_start(t2: float, key: str, row: dict) -> float:
@@ -124,7 +138,7 @@ def summary(results: list[dict]) -> list[dict]:
                 "ref_median": _median([r["keys"][k]["ref"] for r in ours_runs]),
                 "t2_median": _median([r["keys"][k].get("t2_s", math.nan) for r in ours_runs]),
                 "t2_never": sum(1 for r in ours_runs if "t2_s" in r["keys"][k] and not math.isfinite(r["keys"][k]["t2_s"])),
-                "paper_median": _median([r["keys"][k]["paper"] for r in paper_runs]),
+                "paper_median": _median([r["keys"][k]["paper"] for r in paper_runs if k in r["keys"]]),
                 "valid": sum(r["keys"][k]["valid"] for r in ours_runs), "n": len(ours_runs)})
     return rows
 
@@ -147,7 +161,7 @@ def format_table(rows: list[dict], markdown: bool) -> str:
               "—" if not math.isfinite(r["ours_max_abs"]) else f"{r['ours_max_abs']:.2f}", _t2(r),
               _f(r["ref_median"]), _f(r["paper_median"]), f"{r['valid']}/{r['n']}"] for r in rows]
     if markdown:
-        lines.append("| " + " | ".join(head) + " |")
+        lines.append("| " + " | ".join(h.replace("|", "\\|") for h in head) + " |")
         lines.append("|" + "---|" * len(head))
         lines += ["| " + " | ".join(c) + " |" for c in cells]
     else:

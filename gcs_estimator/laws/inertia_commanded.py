@@ -36,8 +36,10 @@ the profile cost off it and refines its minimum (SEARCH_EVERY_S once another fit
 ratios 0.5–3) for the whole flight: it finds the lag. Its inertia carries the interpolation error of the
 coarse cells (up to ~1 % where a torque is large and lag-sensitive: the yaw of a small racer), so once it has
 resolved the lag (RECENTRE_MIN_ROWS rows, τ_u's std below RECENTRE_REL_STD of it) a second fit starts with
-the found lag as its only candidate — no interpolation — and reports from SWITCH_ROWS rows on, once its
-block sandwich is finite (more 0.5 s blocks than parameters); it is started
+the found lag as its only candidate — no interpolation — fed every sample since the filters started
+(laws/commanded_columns.py keeps the inputs; CATCH_UP_PER_SAMPLE of them a step until it has caught up: the
+same rows as the search, not only those after the lag was found), and reports from SWITCH_ROWS rows on, once its block sandwich is finite (more 0.5 s blocks than
+parameters); it is started
 again (at most MAX_RETARGETS times) when the search's lag moves more than RETARGET_REL from the one it uses.
 The reported std is the larger of the two fits' (the search's includes the lag's uncertainty). With
 ``[airframe] motor_lag = "given"`` there is one fit, on the given lag.
@@ -63,14 +65,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs_estimator.estimation.frames import rotation_ned_from_frd
-from gcs_estimator.laws.filtered_regressor import FilteredRegressor
+from gcs_estimator.laws.commanded_columns import Columns, InputLog
 from gcs_estimator.laws.inertia import RESTART_WARMUP_TAU, IdentifierConfig
 from gcs_estimator.laws.lag_fit import FitResult, LagFit
 from gcs_estimator.laws.lag_profile import LagGrid, lag_std
 from gcs_estimator.laws.motor_response import MotorResponse
 from gcs_estimator.laws.projection import ParameterBox, project_point
-from gcs_estimator.model import W_eta
 
 __all__ = ["MotorModel", "CommandedInertiaIdentifier", "N_THETA"]
 
@@ -84,6 +84,7 @@ RECENTRE_REL_STD = 0.1       # ... and τ_u's std below this fraction of it
 RETARGET_REL = 0.05          # the search's lag moved this much (τ_u or τ_d, relative): start that fit again
 SWITCH_ROWS = 750            # rows of that fit before it reports
 MAX_RETARGETS = 4
+CATCH_UP_PER_SAMPLE = 16     # logged samples fed to a fit that is catching up, per live sample (~2 ms)
 DAMPING_PRIOR_PER_S = 10.0   # 1/s: prior std of d_j = this × p̂₀_j (a damping time constant I/D of 0.1 s)
 TORQUE_PRIOR_N_M = 1.0       # N m, prior std of each constant torque
 COUPLING_PRIOR = 1.0         # prior std of g (kg m²/s) and c (N m s/m)
@@ -138,6 +139,7 @@ class CommandedInertiaIdentifier:
         self._search = self._new_fit(LagGrid.identified(), 0.0) if motor.fit_time_constant else None
         self.fit = self._search or self._new_fit(LagGrid.given(up, down), 0.0)
         self._pending: LagFit | None = None
+        self._catch_up = None        # the log's replay into the pending fit, until it has caught up
         self._kw = np.zeros(self.fit.grid.size)
         self._kw[self.fit.grid.nearest(up, down)] = 1.0
         self._search_std = np.full(3, math.inf)
@@ -146,7 +148,8 @@ class CommandedInertiaIdentifier:
         self.learned_s = 0.0
         self.samples = 0
         self._since_solve_s = self._since_search_s = 0.0
-        self._reg = FilteredRegressor(config.bandwidth_rad_s)
+        self._cols = Columns(config.bandwidth_rad_s)
+        self._log = InputLog() if motor.fit_time_constant else None   # for a fit started late (retarget)
         self.y_f = np.zeros((3, 3))
         self._warmup_s = config.warmup_s
         self._reset_filters()
@@ -159,10 +162,12 @@ class CommandedInertiaIdentifier:
 
     # --- streaming ------------------------------------------------------------------------------
     def _reset_filters(self) -> None:
-        self._reg.reset()
+        self._cols.reset()
         for f in self._fits():
             f.reset()
-        self._ef = self._e_prev = None
+        if self._log is not None:
+            self._log.clear()          # a fit started later learns from this start on
+        self._catch_up = None          # a fit catching up goes on from the next sample, live
 
     def restart(self) -> None:
         """After a gap in the samples (laws/inertia.py ``LagAwareIdentifier.restart``): the filters and the
@@ -176,21 +181,18 @@ class CommandedInertiaIdentifier:
         if not (math.isfinite(dt_s) and dt_s > 0.0):
             raise ValueError(f"dt_s = {dt_s!r} must be finite and > 0")
         commands, supply, vel_ned = drive
-        w = W_eta(eta)
-        y_f = self._reg.update(eta, eta_dot, (0.0, 0.0, 0.0), dt_s)[0]
-        omega = w @ np.asarray(eta_dot, dtype=float)
-        ext = self._extra_columns(omega, w, rotation_ned_from_frd(eta).T @ np.asarray(vel_ned, dtype=float))
-        alpha = math.exp(-self.config.bandwidth_rad_s * dt_s)
-        if self._ef is None:          # start as if the past were constant (as FilteredRegressor)
-            self._ef = ext.copy()
-        else:
-            self._ef = alpha * self._ef + 0.5 * (1.0 - alpha) * (ext + self._e_prev)
-        self._e_prev = ext
-        self.y_f = y_f
-        learn = learn and self._reg.age_s >= self._warmup_s
-        x = np.concatenate([y_f, self._ef], axis=1)
+        x, w, omega, alpha = self._cols.step(eta, eta_dot, vel_ned, dt_s)
+        self.y_f = x[:, :3]
+        learn = learn and self._cols.age_s >= self._warmup_s
+        if self._log is not None:
+            self._log.append(eta, eta_dot, commands, supply, vel_ned, dt_s, learn)
         for f in self._fits():
-            f.feed(x, w, (commands, supply), omega, dt_s, alpha, learn, self.config.forgetting_time_s)
+            if self._catch_up is None or f is not self._pending:
+                f.feed(x, w, (commands, supply), omega, dt_s, alpha, learn, self.config.forgetting_time_s)
+        if self._catch_up is not None and self._catch_up.advance(CATCH_UP_PER_SAMPLE):
+            self._catch_up = None      # fed live from the next sample on
+            if self.retargets >= MAX_RETARGETS:
+                self._log = None
         if learn:
             self.samples += 1
             self.learned_s += dt_s
@@ -201,17 +203,6 @@ class CommandedInertiaIdentifier:
                 self.solve()
         return self.p_hat.copy()
 
-    @staticmethod
-    def _extra_columns(omega: np.ndarray, w: np.ndarray, v_b: np.ndarray) -> np.ndarray:
-        """(3, N_SHARED), unfiltered: W_ηᵀ ∂a/∂(d, b, c) in body axes (module docstring); the thrust columns (g,
-        e) are each lag fit's (laws/lag_fit.py)."""
-        o0, o1, o2 = omega.tolist()
-        vx, vy, vz = v_b.tolist()
-        body = np.array([[o0, 0.0, 0.0, 1.0, 0.0, 0.0, vx, vy, vz, 0.0, 0.0, 0.0],
-                         [0.0, o1, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, vx, vy, vz],
-                         [0.0, 0.0, o2, 0.0, 0.0, 1.0] + [0.0] * 6])
-        return w.T @ body
-
     @property
     def regressor(self) -> "CommandedInertiaIdentifier":
         """Itself: ``y_f`` (Y_f of this sample) and ``tau_f``, as laws/inertia.py's controller reads them."""
@@ -221,9 +212,9 @@ class CommandedInertiaIdentifier:
     def tau_f(self) -> np.ndarray:
         """H(τ_η) at the fitted lag less the fitted aerodynamic terms: the inertial part, Y_f p ≈ this (the
         composite gradient term's target, laws/inertia.py ``GradientInertiaLaw``)."""
-        if self._ef is None:
+        if self._cols.ef is None:
             return np.zeros(3)
-        return self.fit.right_side(self._kw, self.theta[3 + N_SHARED:]) - self._ef @ self.theta[3:3 + N_SHARED]
+        return self.fit.right_side(self._kw, self.theta[3 + N_SHARED:]) - self._cols.ef @ self.theta[3:3 + N_SHARED]
 
     # --- the fits -------------------------------------------------------------------------------
     def _fits(self) -> list[LagFit]:
@@ -240,7 +231,7 @@ class CommandedInertiaIdentifier:
             self._lag_from(search)
             self._search_std = np.sqrt(np.clip(np.diag(search.cov)[:3], 0.0, math.inf))
             self._maybe_retarget(search)
-        if self._pending is not None and self._pending.samples >= SWITCH_ROWS:
+        if self._pending is not None and self._catch_up is None and self._pending.samples >= SWITCH_ROWS:
             res = self._pending.solve(nominal)     # it reports once it has a finite uncertainty (enough blocks)
             if res is not None and np.all(np.isfinite(np.diag(res.cov)[:3])):
                 self.fit, self._pending = self._pending, None
@@ -264,8 +255,9 @@ class CommandedInertiaIdentifier:
             if max(du, dd) <= RETARGET_REL:
                 return
         self.retargets += 1
-        self._pending = self._new_fit(LagGrid.given(c.tau_up_s, c.tau_down_s),
-                                      RESTART_WARMUP_TAU / self.config.bandwidth_rad_s)
+        self._pending = self._new_fit(LagGrid.given(c.tau_up_s, c.tau_down_s), 0.0)
+        # it learns from every sample since the filters started, as the search did (laws/commanded_columns.py)
+        self._catch_up = self._log.replay(self._pending, self.config.bandwidth_rad_s, self.config.forgetting_time_s)
 
     def _lag_from(self, res: FitResult) -> None:
         choice, cov = res.choice, res.cov
@@ -302,6 +294,12 @@ class CommandedInertiaIdentifier:
     def valid(self) -> np.ndarray:
         """Bool per inertia (Ixx, Iyy, Izz) at the last solve (module docstring)."""
         return self._valid.copy()
+
+    @property
+    def lag_resolved(self) -> bool:
+        """The lag is identified (searched, not at an end of its grid) from enough rows of the reporting fit:
+        what the mass identifier's motor model may take (control/actuation.py)."""
+        return self._search is not None and self.fit.samples >= MIN_ROWS and not self.tau_at_bound
 
     def relative_std(self) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore"):
